@@ -1,0 +1,232 @@
+"""The ``splashbox`` command line (CONTRACT.md section 1): parse, call, print.
+
+Exit codes: 0 success, 2 bad input (one line ``error: <file>: <field>: <what>`` on stderr),
+1 internal failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+
+class BadInput(Exception):
+    """A bad option or file: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as for every other bad input
+        raise BadInput(f"{self.prog}: {message}")
+
+
+def _positive(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: not a number: {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"{name}: must be a finite number > 0, got {text}")
+        return value
+
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="splashbox", description="Splashbox: 2-D water with rigid bodies.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sub.required = True
+
+    run = sub.add_parser("run", help="run a level headless and print a summary")
+    run.add_argument("level")
+    run.add_argument("--seconds", type=_positive("--seconds"))
+    run.add_argument("--solver")
+    run.add_argument("--dt", type=_positive("--dt"))
+    run.add_argument("--spacing", type=_positive("--spacing"))
+    run.add_argument("--replay")
+    run.add_argument("--dump")
+    run.add_argument("--dump-every", type=_positive("--dump-every"), default=1.0 / 30.0)
+    run.add_argument("--json", action="store_true")
+    return parser
+
+
+def _load(args):
+    """The level with the command line's overrides, validated as a whole."""
+    from dataclasses import replace
+
+    from game.fluid.presets import SOLVERS
+    from game.level import load_level, parse_level, level_to_dict
+
+    level = load_level(args.level)
+    if args.solver is not None and args.solver not in SOLVERS:
+        raise BadInput(f"--solver: unknown solver {args.solver!r}, expected one of {', '.join(SOLVERS)}")
+    if args.dt is not None and args.dt > 0.1:
+        raise BadInput(f"--dt: must be at most 0.1 s, got {args.dt}")
+    fluid = level.fluid
+    if args.spacing is not None or args.seconds is not None or args.solver is not None:
+        # re-validate with the overrides: the particle limit depends on spacing and duration
+        changed = replace(
+            level,
+            fluid=replace(fluid, spacing=args.spacing or fluid.spacing),
+            duration=args.seconds or level.duration,
+        )
+        if args.solver is not None:
+            from game.fluid.presets import parameter_table
+
+            table = parameter_table(args.solver)
+            params = tuple((k, v) for k, v in fluid.params if k in table)
+            changed = replace(changed, fluid=replace(changed.fluid, solver=args.solver, params=params))
+        checked = parse_level(level_to_dict(changed), args.level)
+        checked = replace(checked, path=level.path)
+        level = replace(level, fluid=checked.fluid, duration=checked.duration, path=level.path)
+    return level
+
+
+def _command_run(args) -> int:
+    from game.sim import Simulation, warm_up
+
+    level = _load(args)
+    events = None
+    if args.replay:
+        from game.replay import load_replay
+
+        replay = load_replay(args.replay)
+        events = replay.events_by_step()
+    compile_start = time.perf_counter()
+    compiled = warm_up()
+    compile_seconds = time.perf_counter() - compile_start
+    sim = Simulation(level, solver=args.solver, dt=args.dt, spacing=args.spacing)
+    seconds = args.seconds or sim.duration
+    steps = int(round(seconds / sim.dt))
+    recorder = _Dump(sim, args.dump_every) if args.dump else None
+    if recorder:
+        recorder.capture()
+    start = time.perf_counter()
+    for _ in range(steps):
+        if events:
+            for event in events.get(sim.step_count, ()):
+                sim.push_input(event)
+        sim.step()
+        if recorder:
+            recorder.maybe_capture()
+    wall = time.perf_counter() - start
+    summary = sim.summary()
+    summary["level"] = args.level
+    summary["wall_seconds"] = wall
+    summary["ms_per_step"] = wall * 1000.0 / max(sim.step_count, 1)
+    summary["compile_seconds"] = compile_seconds
+    summary["jit_compiled"] = compiled
+    if recorder:
+        recorder.write(args.dump)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary)
+    return 0
+
+
+def _print_summary(s: dict) -> None:
+    print(f"{s['level']}: {s['solver']}, {s['steps']} steps ({s['sim_seconds']:.2f} s simulated)")
+    print(f"  particles {s['particles']} (emitted {s['emitted']}, drained {s['drained']}), "
+          f"escaped {s['escaped']}, nan {s['nan']}")
+    for g in s["goals"]:
+        mark = "met" if g["met"] else "not met"
+        print(f"  goal {g['id']}: {g['fraction']:.3f} of {g['target']:.3f} ({mark})")
+    for b in s["bodies"]:
+        x, y = b["position"]
+        print(f"  body {b['id']}: at ({x:.3f}, {y:.3f}), angle {b['angle']:.3f}")
+    print(f"  won: {s['won']}")
+    print(f"  wall {s['wall_seconds']:.3f} s ({s['ms_per_step']:.3f} ms/step), "
+          f"compile {s['compile_seconds']:.2f} s")
+    print(f"  state {s['state_hash']}")
+
+
+class _Dump:
+    """Collects the trajectory of CONTRACT.md section 3."""
+
+    def __init__(self, sim, every: float):
+        self.sim = sim
+        self.every = every
+        self.next_time = 0.0
+        self.frames = []
+
+    def maybe_capture(self) -> None:
+        if self.sim.time + 1e-12 >= self.next_time:
+            self.capture()
+
+    def capture(self) -> None:
+        import numpy as np
+
+        sim = self.sim
+        p = sim.particles
+        order = p.by_id()
+        bodies = [b.body for b in sim.world.bodies]
+        self.frames.append((
+            sim.time,
+            p.position[: p.count][order].astype(np.float32),
+            p.velocity[: p.count][order].astype(np.float32),
+            p.ids[: p.count][order].copy(),
+            np.array([[b.position.x, b.position.y] for b in bodies], dtype=np.float64).reshape(-1, 2),
+            np.array([b.angle for b in bodies], dtype=np.float64),
+        ))
+        while self.next_time <= sim.time + 1e-12:
+            self.next_time += self.every
+
+    def write(self, path: str) -> None:
+        import numpy as np
+
+        frames = self.frames
+        f = len(frames)
+        n = max((len(fr[1]) for fr in frames), default=0)
+        positions = np.full((f, n, 2), np.nan, dtype=np.float32)
+        velocities = np.full((f, n, 2), np.nan, dtype=np.float32)
+        ids = np.full((f, n), -1, dtype=np.int64)
+        for k, (_, pos, vel, pid, _, _) in enumerate(frames):
+            positions[k, : len(pos)] = pos
+            velocities[k, : len(vel)] = vel
+            ids[k, : len(pid)] = pid
+        body_count = len(self.sim.world.bodies)
+        data = {
+            "t": np.array([fr[0] for fr in frames], dtype=np.float64),
+            "positions": positions,
+            "velocities": velocities,
+            "ids": ids,
+            "body_ids": np.array([b.id for b in self.sim.world.bodies], dtype=str),
+            "body_positions": np.stack([fr[4] for fr in frames]) if body_count else np.zeros((f, 0, 2)),
+            "body_angles": np.stack([fr[5] for fr in frames]) if body_count else np.zeros((f, 0)),
+            "meta": np.array(self.sim.meta()),
+        }
+        folder = os.path.dirname(os.path.abspath(path))
+        tmp = os.path.join(folder, f".{os.path.basename(path)}.{os.getpid()}.tmp.npz")
+        try:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **data)
+            os.replace(tmp, path)
+        except OSError as err:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+            raise BadInput(f"{path}: cannot write the dump: {err.strerror or err}") from None
+
+
+COMMANDS = {"run": _command_run}
+
+
+def main(argv=None) -> int:
+    from game.level import LevelError
+
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except (BadInput, LevelError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,117 @@
+"""What a wall near a particle adds to its density and to its pressure push.
+
+A collider is treated, near a particle, as the half plane behind its surface filled with
+fluid at rest ("ghost" particles at the spacing's number density): the ghosts add to the
+particle's density and near density, so water neither sticks to a wall (missing neighbours
+would pull it in) nor piles up against it, and they push back with the particle's own
+pressure, which is how a wall, or a floating body, carries water pressure.
+
+The sums over the half plane depend only on the distance d from the particle to the wall,
+so they are tabulated once per kernel radius and spacing and read by linear interpolation.
+The table is calibrated so that a particle of a square lattice, half a spacing from a wall,
+sees exactly the rest density of the full lattice.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+TABLE_SIZE = 65
+
+# columns of the table
+DENSITY, NEAR_DENSITY, PUSH, NEAR_PUSH = range(4)
+
+
+def lattice_density(kernel_radius: float, spacing: float, *, lower_rows_only: bool = False) -> tuple[float, float]:
+    """Density and near density (sums of (1-q)^2 and (1-q)^3, self excluded) of a square lattice.
+
+    With ``lower_rows_only`` only the particle's own row and the rows on one side count,
+    as for the first row of a block resting on a floor.
+    """
+    m = int(np.ceil(kernel_radius / spacing)) + 1
+    k = np.arange(-m, m + 1)
+    gx, gy = np.meshgrid(k * spacing, k * spacing)
+    keep = np.ones_like(gx, dtype=bool)
+    if lower_rows_only:
+        keep &= gy >= 0
+    r = np.hypot(gx, gy)
+    keep &= (r < kernel_radius) & (r > 0)
+    w = 1.0 - r[keep] / kernel_radius
+    return float(np.sum(w**2)), float(np.sum(w**3))
+
+
+def wall_table(kernel_radius: float, spacing: float, samples: int = 400) -> np.ndarray:
+    """Half-plane sums for d in [0, h]: shape (TABLE_SIZE, 4), columns DENSITY .. NEAR_PUSH.
+
+    PUSH is the sum of (1-q) cos(angle to the wall normal), NEAR_PUSH the same with (1-q)^2:
+    the factors of pressure and near pressure in the push the wall gives.
+    """
+    h = kernel_radius
+    rho0, _ = lattice_density(h, spacing)
+    rho_half, _ = lattice_density(h, spacing, lower_rows_only=True)
+    # midpoint quadrature of the region below the wall line inside the kernel disc
+    cell = 2.0 * h / samples
+    u = (np.arange(samples) + 0.5) * cell - h
+    gx, gy = np.meshgrid(u, u)
+    r = np.hypot(gx, gy)
+    inside = r < h
+    weight = cell * cell / spacing**2
+    q = np.where(inside, 1.0 - r / h, 0.0)
+    cosine = np.where(r > 0, -gy / np.maximum(r, 1e-300), 0.0)
+    table = np.zeros((TABLE_SIZE, 4))
+    for row, d in enumerate(np.linspace(0.0, h, TABLE_SIZE)):
+        ghost = inside & (gy < -d)
+        table[row, DENSITY] = weight * np.sum(q[ghost] ** 2)
+        table[row, NEAR_DENSITY] = weight * np.sum(q[ghost] ** 3)
+        table[row, PUSH] = weight * np.sum(q[ghost] * cosine[ghost])
+        table[row, NEAR_PUSH] = weight * np.sum(q[ghost] ** 2 * cosine[ghost])
+    # calibrate: a lattice particle at d = spacing / 2 sees the full lattice's density
+    at_half = np.interp(0.5 * spacing, np.linspace(0.0, h, TABLE_SIZE), table[:, DENSITY])
+    if at_half > 0:
+        table *= (rho0 - rho_half) / at_half
+    table[-1, :] = 0.0
+    return table
+
+
+@nb.njit(cache=True, inline="always")
+def wall_lookup(table, distance, kernel_radius, column):
+    """Linear interpolation of one table column at ``distance`` (clamped to [0, h])."""
+    if distance >= kernel_radius:
+        return 0.0
+    if distance < 0.0:
+        distance = 0.0
+    x = distance / kernel_radius * (table.shape[0] - 1)
+    k = int(x)
+    if k >= table.shape[0] - 1:
+        return table[table.shape[0] - 1, column]
+    f = x - k
+    return table[k, column] * (1.0 - f) + table[k + 1, column] * f
+
+
+MAX_CONTACTS = 3
+
+
+class Contacts:
+    """Per-particle wall contacts within one kernel radius, filled by the physics side.
+
+    For particle ``i``: ``count[i]`` contacts, each with the distance from the particle to
+    the solid's surface, the surface normal pointing out of the solid, and the owner (the
+    index of the collider group it belongs to, see :mod:`game.physics.colliders`). ``push``
+    is what the solver writes back: the displacement each contact gave the particle this
+    step, from which the coupling derives the impulse on a moving body.
+    """
+
+    def __init__(self, capacity: int):
+        self.capacity = 0
+        self.reserve(capacity)
+
+    def reserve(self, capacity: int) -> None:
+        if capacity <= self.capacity:
+            return
+        self.capacity = capacity
+        self.count = np.zeros(capacity, dtype=np.int32)
+        self.distance = np.zeros((capacity, MAX_CONTACTS))
+        self.normal = np.zeros((capacity, MAX_CONTACTS, 2))
+        self.owner = np.zeros((capacity, MAX_CONTACTS), dtype=np.int32)
+        self.push = np.zeros((capacity, MAX_CONTACTS, 2))

@@ -1,0 +1,361 @@
+"""Double density relaxation: Clavet, Beaudoin & Poulin, "Particle-based viscoelastic fluid
+simulation", SCA 2005 (the thesis' method), in a gather (Jacobi) form.
+
+Per step, after gravity and prediction (``x += v dt``):
+
+1. density ``rho_i = sum (1 - q)^2`` and near density ``rho_near_i = sum (1 - q)^3``
+   over neighbours closer than the kernel radius h, q = r / h (paper, eq. 1 and 4), walls
+   adding their half-plane share (:mod:`game.fluid.boundary`);
+2. pressure ``P_i`` from the density error, near pressure ``P_near_i`` from excess near
+   density (eq. 2 and 5);
+3. every particle moves by the displacements its pairs give it (eq. 6, algorithm 2): the
+   paper's scatter ``x_j += D/2, x_i -= D/2`` is gathered, so particle i adds
+   ``-dt^2/2 [(P_i + P_j)(1 - q) + (P_near_i + P_near_j)(1 - q)^2] r_ij`` for every j: each
+   particle writes only its own slot, the kernels run in parallel and the result does not
+   depend on the thread count.
+
+After the collision sweep and ``v = (x - x_prev) / dt`` come the pairwise viscosity impulses
+(algorithm 5, sigma linear, beta quadratic), gathered the same way.
+
+Two choices go beyond the paper, both because a game level's water column is tens of
+particles deep. The stiffness is not a constant but set per particle so that a pass removes a
+fraction ``relaxation`` of the density error (the diagonal of the relaxation's response, as
+in implicit SPH); a constant k either compresses deep water or explodes at the surface. And
+the pressure is carried from step to step (``pressure_memory``): the water's weight is then
+held by the pressure already built up rather than by new compression every step, so a deep
+tank stays within a fraction of a percent of rest density. ``pressure_memory = 0`` and one
+iteration is the published method. Pressure is clamped at zero (no tension, free surface).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from game.fluid.boundary import (
+    DENSITY,
+    NEAR_DENSITY,
+    NEAR_PUSH,
+    PUSH,
+    lattice_density,
+    wall_lookup,
+    wall_table,
+)
+from game.fluid.kernels import row_range, separation_direction
+
+COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
+
+
+@nb.njit(parallel=True, cache=True)
+def compute_densities(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius,
+                      contact_count, contact_distance, contact_normal, table,
+                      density, near_density, response):
+    """Density, near density and the relaxation's diagonal response of every particle (eq. 1, 4)."""
+    h = kernel_radius
+    h2 = h * h
+    for i in nb.prange(count):
+        xi = position[i, 0]
+        yi = position[i, 1]
+        rho = 0.0
+        rho_near = 0.0
+        sx = 0.0
+        sy = 0.0
+        cell = particle_cell[i]
+        for dy in range(-1, 2):
+            lo, hi = row_range(cell_start, nx, ny, cell, dy)
+            for j in range(lo, hi):
+                if j == i:
+                    continue
+                rx = position[j, 0] - xi
+                ry = position[j, 1] - yi
+                r2 = rx * rx + ry * ry
+                if r2 >= h2:
+                    continue
+                r = math.sqrt(r2)
+                if r < COINCIDENT:
+                    ux, uy = separation_direction(ids[i], ids[j])
+                else:
+                    ux = rx / r
+                    uy = ry / r
+                w = 1.0 - r / h
+                rho += w * w
+                rho_near += w * w * w
+                sx += w * ux
+                sy += w * uy
+        for k in range(contact_count[i]):
+            d = contact_distance[i, k]
+            rho += wall_lookup(table, d, h, DENSITY)
+            rho_near += wall_lookup(table, d, h, NEAR_DENSITY)
+            push = wall_lookup(table, d, h, PUSH)
+            # ghosts lie behind the wall: their (1 - q) r sum points into the solid
+            sx -= push * contact_normal[i, k, 0]
+            sy -= push * contact_normal[i, k, 1]
+        density[i] = rho
+        near_density[i] = rho_near
+        # d rho_i / d P_i = -(dt^2 / h)(rho_i + |S_i|^2); dt^2 is applied by the caller
+        response[i] = (rho + sx * sx + sy * sy) / h
+
+
+@nb.njit(parallel=True, cache=True)
+def update_pressures(count, density, near_density, response, dt, rest_density, rest_near_density,
+                     relaxation, near_stiffness, pressure, displaced, pressure_step, near_pressure, awake):
+    """Pressure (eq. 2, clamped at zero) and near pressure (eq. 5, on excess near density only).
+
+    ``pressure`` holds the pressure this pass starts from (before the first pass of a step,
+    the carried pressure) and receives the corrected total; ``displaced`` is the pressure
+    whose displacement was already applied this step (zero before the first pass), so that
+    ``pressure_step`` gets only what this pass must still move.
+    """
+    dt2 = dt * dt
+    for i in nb.prange(count):
+        if not awake[i]:
+            pressure_step[i] = 0.0
+            near_pressure[i] = 0.0
+            continue
+        stiffness = relaxation / max(dt2 * response[i], 1e-12)
+        error = density[i] / rest_density - 1.0
+        total = pressure[i] + stiffness * error * rest_density
+        if total < 0.0:
+            total = 0.0
+        pressure_step[i] = total - displaced[i]
+        displaced[i] = total
+        pressure[i] = total
+        excess = near_density[i] - rest_near_density
+        near_pressure[i] = near_stiffness * stiffness * excess if excess > 0.0 else 0.0
+
+
+@nb.njit(parallel=True, cache=True)
+def relax_positions(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, dt,
+                    pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
+                    table, displacement, contact_push, awake):
+    """The gathered displacement of every particle (eq. 6): pairs, then walls."""
+    h = kernel_radius
+    h2 = h * h
+    half_dt2 = 0.5 * dt * dt
+    for i in nb.prange(count):
+        dx = 0.0
+        dy_ = 0.0
+        if awake[i]:
+            xi = position[i, 0]
+            yi = position[i, 1]
+            pi = pressure_step[i]
+            ni = near_pressure[i]
+            cell = particle_cell[i]
+            for dy in range(-1, 2):
+                lo, hi = row_range(cell_start, nx, ny, cell, dy)
+                for j in range(lo, hi):
+                    if j == i:
+                        continue
+                    rx = position[j, 0] - xi
+                    ry = position[j, 1] - yi
+                    r2 = rx * rx + ry * ry
+                    if r2 >= h2:
+                        continue
+                    r = math.sqrt(r2)
+                    if r < COINCIDENT:
+                        ux, uy = separation_direction(ids[i], ids[j])
+                    else:
+                        ux = rx / r
+                        uy = ry / r
+                    w = 1.0 - r / h
+                    magnitude = half_dt2 * ((pi + pressure_step[j]) * w + (ni + near_pressure[j]) * w * w)
+                    dx -= magnitude * ux
+                    dy_ -= magnitude * uy
+            for k in range(contact_count[i]):
+                d = contact_distance[i, k]
+                # mirrored ghosts carry the particle's own pressure: 2 * dt^2 / 2 = dt^2
+                magnitude = 2.0 * half_dt2 * (pi * wall_lookup(table, d, h, PUSH)
+                                              + ni * wall_lookup(table, d, h, NEAR_PUSH))
+                px = magnitude * contact_normal[i, k, 0]
+                py = magnitude * contact_normal[i, k, 1]
+                contact_push[i, k, 0] += px
+                contact_push[i, k, 1] += py
+                dx += px
+                dy_ += py
+        displacement[i, 0] = dx
+        displacement[i, 1] = dy_
+
+
+@nb.njit(parallel=True, cache=True)
+def apply_displacement(position, count, displacement, contact_count, contact_distance, contact_normal):
+    """Move every particle by its displacement; contacts follow by their normal (linearised)."""
+    for i in nb.prange(count):
+        dx = displacement[i, 0]
+        dy = displacement[i, 1]
+        position[i, 0] += dx
+        position[i, 1] += dy
+        for k in range(contact_count[i]):
+            contact_distance[i, k] += dx * contact_normal[i, k, 0] + dy * contact_normal[i, k, 1]
+
+
+@nb.njit(parallel=True, cache=True)
+def viscosity_impulses(position, velocity, ids, count, particle_cell, cell_start, nx, ny, kernel_radius,
+                       dt, sigma, beta, pair_limit, new_velocity, awake):
+    """Pairwise viscosity impulses (algorithm 5), gathered: each particle sums its half of every pair."""
+    h = kernel_radius
+    h2 = h * h
+    for i in nb.prange(count):
+        vx = velocity[i, 0]
+        vy = velocity[i, 1]
+        ax = 0.0
+        ay = 0.0
+        if awake[i]:
+            xi = position[i, 0]
+            yi = position[i, 1]
+            cell = particle_cell[i]
+            for dy in range(-1, 2):
+                lo, hi = row_range(cell_start, nx, ny, cell, dy)
+                for j in range(lo, hi):
+                    if j == i:
+                        continue
+                    rx = position[j, 0] - xi
+                    ry = position[j, 1] - yi
+                    r2 = rx * rx + ry * ry
+                    if r2 >= h2:
+                        continue
+                    r = math.sqrt(r2)
+                    if r < COINCIDENT:
+                        continue
+                    ux = rx / r
+                    uy = ry / r
+                    # inward radial velocity of the pair (positive: approaching)
+                    u = (vx - velocity[j, 0]) * ux + (vy - velocity[j, 1]) * uy
+                    if u <= 0.0:
+                        continue
+                    factor = dt * (1.0 - r / h) * (sigma + beta * u)
+                    if factor > pair_limit:
+                        factor = pair_limit
+                    impulse = 0.5 * factor * u
+                    ax -= impulse * ux
+                    ay -= impulse * uy
+        new_velocity[i, 0] = vx + ax
+        new_velocity[i, 1] = vy + ay
+
+
+@nb.njit(cache=True)
+def mean_compression(density, count, rest_density):
+    """Mean of max(rho / rho0 - 1, 0): the compression the relaxation must remove (fixed order)."""
+    total = 0.0
+    for i in range(count):
+        e = density[i] / rest_density - 1.0
+        if e > 0.0:
+            total += e
+    return total / count if count else 0.0
+
+
+class ClavetSolver:
+    """Clavet double density relaxation for particles of the given spacing.
+
+    ``params`` are the resolved values of :data:`game.fluid.presets.SOLVER_PARAMETERS["clavet"]`.
+    """
+
+    name = "clavet"
+
+    def __init__(self, spacing: float, params: dict[str, float]):
+        self.spacing = float(spacing)
+        self.params = dict(params)
+        self.kernel_radius = params["kernel_scale"] * spacing
+        lattice_rho, lattice_near = lattice_density(self.kernel_radius, spacing)
+        self.rest_density = lattice_rho * params["rest_density"]
+        self.rest_near_density = lattice_near * params["rest_density"]
+        self.table = wall_table(self.kernel_radius, spacing)
+        h = self.kernel_radius
+        # sigma is a kinematic viscosity (m^2/s): the pair coefficient scales as 1 / h^2;
+        # beta is dimensionless: the quadratic coefficient scales as 1 / h
+        self.sigma = params["sigma"] / (h * h)
+        self.beta = params["beta"] / h
+        # a pair may cancel at most its share of the relative velocity (Jacobi stability)
+        self.pair_limit = 1.0 / max(lattice_rho, 1.0)
+        self.iterations = int(params["iterations"])
+        self.min_iterations = int(params.get("min_iterations", 1))
+        self.tolerance = float(params.get("tolerance", 0.0))
+        self.last_iterations = 0
+        self.has_viscosity = params["sigma"] > 0.0 or params["beta"] > 0.0
+        self.capacity = 0
+        self.max_density_error = 0.0
+        self.mean_density_error = 0.0
+
+    def _reserve(self, capacity: int) -> None:
+        if capacity <= self.capacity:
+            return
+        self.capacity = capacity
+        self.density = np.zeros(capacity)
+        self.near_density = np.zeros(capacity)
+        self.response = np.zeros(capacity)
+        self.displaced = np.zeros(capacity)
+        self.total_pressure = np.zeros(capacity)
+        self.pressure_step = np.zeros(capacity)
+        self.near_pressure = np.zeros(capacity)
+        self.displacement = np.zeros((capacity, 2))
+        self.new_velocity = np.zeros((capacity, 2))
+
+    def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray) -> None:
+        """Move particles toward rest density (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`."""
+        n = particles.count
+        self._reserve(particles.capacity)
+        nb_ = neighbours
+        memory = self.params["pressure_memory"]
+        carried = particles.pressure
+        total = self.total_pressure
+        total[:n] = carried[:n]
+        self.near_pressure[:n] = 0.0
+        table = (particles.position, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
+                 self.kernel_radius)
+        if memory > 0.0:
+            # warm start: first move by the pressure carried from the last steps, so the passes
+            # below correct only what that pressure leaves (the residual), not the whole weight
+            relax_positions(
+                *table, dt, carried, self.near_pressure, contacts.count, contacts.distance,
+                contacts.normal, self.table, self.displacement, contacts.push, awake,
+            )
+            apply_displacement(
+                particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
+            )
+            self.displaced[:n] = carried[:n]
+        else:
+            self.displaced[:n] = 0.0
+        self.last_iterations = 0
+        for iteration in range(self.iterations):
+            compute_densities(
+                *table, contacts.count, contacts.distance, contacts.normal, self.table,
+                self.density, self.near_density, self.response,
+            )
+            update_pressures(
+                n, self.density, self.near_density, self.response, dt, self.rest_density,
+                self.rest_near_density, self.params["relaxation"], self.params["near_stiffness"],
+                total, self.displaced, self.pressure_step, self.near_pressure, awake,
+            )
+            self.last_iterations = iteration + 1
+            compression = mean_compression(self.density, n, self.rest_density)
+            if compression < self.tolerance and iteration + 1 >= self.min_iterations:
+                break
+            relax_positions(
+                *table, dt, self.pressure_step, self.near_pressure, contacts.count,
+                contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
+            )
+            apply_displacement(
+                particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
+            )
+        # the carried pressure follows the solved one slowly (an integral term: a deep column
+        # ends up held by pressure, not by compression; too fast a follower rings)
+        carried[:n] += memory * (total[:n] - carried[:n])
+        if n:
+            error = self.density[:n] / self.rest_density - 1.0
+            self.max_density_error = float(np.max(error))
+            self.mean_density_error = float(np.mean(np.abs(error)))
+
+    def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
+        """Pairwise viscosity impulses on the velocities (after ``v = (x - x_prev) / dt``)."""
+        if not self.has_viscosity:
+            return
+        n = particles.count
+        self._reserve(particles.capacity)
+        nb_ = neighbours
+        viscosity_impulses(
+            particles.position, particles.velocity, particles.ids, n, nb_.particle_cell, nb_.cell_start,
+            nb_.nx, nb_.ny, self.kernel_radius, dt, self.sigma, self.beta, self.pair_limit,
+            self.new_velocity, awake,
+        )
+        particles.velocity[:n] = self.new_velocity[:n]

@@ -1,0 +1,139 @@
+"""Uniform neighbour grid of cell size h, built by counting sort.
+
+After :meth:`Grid.sort` the particle arrays are permuted into cell order, row by row, and
+within a cell by particle id. That order is canonical: it depends only on where the
+particles are and which ids they carry, never on the order the arrays had before, so
+every neighbour sum adds the same numbers in the same order and the state is bit-for-bit
+independent of how slots were arranged. It also keeps neighbours close in memory.
+
+A particle's neighbours are the particles of the 3 x 3 cells around its own; the three
+cells of a row are contiguous in the sorted arrays, so a kernel visits three index ranges.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from game.fluid.kernels import assign_cells
+
+
+@nb.njit(cache=True)
+def cell_of(px, py, origin_x, origin_y, inv_cell, nx, ny):
+    """Cell coordinates of a point, clamped into the grid."""
+    cx = int(np.floor((px - origin_x) * inv_cell))
+    cy = int(np.floor((py - origin_y) * inv_cell))
+    if cx < 0:
+        cx = 0
+    elif cx >= nx:
+        cx = nx - 1
+    if cy < 0:
+        cy = 0
+    elif cy >= ny:
+        cy = ny - 1
+    return cx, cy
+
+
+@nb.njit(cache=True)
+def counting_sort(position, ids, count, origin_x, origin_y, inv_cell, nx, ny, cell_start, order, cell):
+    """Fill ``cell_start`` (ncells + 1) and ``order`` (slot of the k-th particle in cell order).
+
+    Stable counting sort by cell, then an insertion sort by id inside each cell (cells hold a
+    handful of particles, already nearly in id order).
+    """
+    ncells = nx * ny
+    for c in range(ncells + 1):
+        cell_start[c] = 0
+    for i in range(count):
+        cx, cy = cell_of(position[i, 0], position[i, 1], origin_x, origin_y, inv_cell, nx, ny)
+        c = cy * nx + cx
+        cell[i] = c
+        cell_start[c + 1] += 1
+    for c in range(ncells):
+        cell_start[c + 1] += cell_start[c]
+    fill = cell_start[:ncells].copy()
+    for i in range(count):
+        c = cell[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    for c in range(ncells):
+        lo = cell_start[c]
+        hi = cell_start[c + 1]
+        for k in range(lo + 1, hi):
+            slot = order[k]
+            key = ids[slot]
+            m = k - 1
+            while m >= lo and ids[order[m]] > key:
+                order[m + 1] = order[m]
+                m -= 1
+            order[m + 1] = slot
+
+
+@nb.njit(cache=True)
+def gather_rows(source, order, count, scratch):
+    """``source[:count] = source[order]`` for a 2-D array, through ``scratch``."""
+    for k in range(count):
+        j = order[k]
+        scratch[k, 0] = source[j, 0]
+        scratch[k, 1] = source[j, 1]
+    for k in range(count):
+        source[k, 0] = scratch[k, 0]
+        source[k, 1] = scratch[k, 1]
+
+
+@nb.njit(cache=True)
+def gather_values(source, order, count, scratch):
+    """``source[:count] = source[order]`` for a 1-D array, through ``scratch``."""
+    for k in range(count):
+        scratch[k] = source[order[k]]
+    for k in range(count):
+        source[k] = scratch[k]
+
+
+class Grid:
+    """A uniform grid over a rectangle (the world plus a margin) with cells of size ``cell_size``."""
+
+    def __init__(self, lower: tuple[float, float], upper: tuple[float, float], cell_size: float):
+        self.cell_size = float(cell_size)
+        self.inv_cell = 1.0 / self.cell_size
+        self.origin = (float(lower[0]), float(lower[1]))
+        self.nx = max(1, int(np.ceil((upper[0] - lower[0]) / cell_size)))
+        self.ny = max(1, int(np.ceil((upper[1] - lower[1]) / cell_size)))
+        self.cell_start = np.zeros(self.nx * self.ny + 1, dtype=np.int64)
+        self.particle_cell = np.zeros(0, dtype=np.int64)
+        self._order = np.zeros(0, dtype=np.int64)
+        self._cell = np.zeros(0, dtype=np.int64)
+        self._rows = np.zeros((0, 2))
+        self._values = np.zeros(0)
+        self._ints = np.zeros(0, dtype=np.int64)
+
+    @property
+    def cell_count(self) -> int:
+        return self.nx * self.ny
+
+    def _scratch(self, capacity: int) -> None:
+        if len(self._order) < capacity:
+            self._order = np.zeros(capacity, dtype=np.int64)
+            self._cell = np.zeros(capacity, dtype=np.int64)
+            self._rows = np.zeros((capacity, 2))
+            self._values = np.zeros(capacity)
+            self._ints = np.zeros(capacity, dtype=np.int64)
+            self.particle_cell = np.zeros(capacity, dtype=np.int64)
+
+    def sort(self, particles) -> None:
+        """Bin the alive particles and permute every carried array into canonical cell order."""
+        n = particles.count
+        self._scratch(particles.capacity)
+        counting_sort(
+            particles.position, particles.ids, n, self.origin[0], self.origin[1], self.inv_cell,
+            self.nx, self.ny, self.cell_start, self._order, self._cell,
+        )
+        order = self._order
+        for array in (particles.position, particles.previous, particles.velocity):
+            gather_rows(array, order, n, self._rows)
+        gather_values(particles.pressure, order, n, self._values)
+        gather_values(particles.ids, order, n, self._ints)
+        calm = particles.calm
+        self._ints[:n] = calm[order[:n]]
+        calm[:n] = self._ints[:n]
+        assign_cells(self.cell_start, self.cell_count, self.particle_cell)

@@ -1,0 +1,455 @@
+"""The swept clamp (Unity's ``MovePosition`` in the thesis) as numba kernels.
+
+Each particle is a disc of radius ``particle_radius`` that moves in a straight line from
+where it was (``previous``) to where the solver put it (``position``). The move is tested
+against every collider it can reach, grown by the particle's radius (a ray against the
+Minkowski sum: circles and capsules, convex polygons as the union of their edge capsules).
+At the first contact the particle stops, keeps the tangential part of the rest of its move
+less friction, and tries again from there (up to ``SWEEP_PASSES`` times, for corners).
+
+Moving shapes are swept in their body's own frame: the start is taken into the frame of the
+body's previous transform, the end into its current one, so a paddle that sweeps over a
+particle carries it along instead of passing through it. What the clamp removes from a
+particle's move is recorded per particle, for the coupling to hand to the body.
+
+The same geometry answers distance queries: :func:`find_contacts` lists the colliders within
+a kernel radius of each particle, for the solvers' wall density and pressure push.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from game.physics.colliders import CIRCLE, POLYGON, SEGMENT
+
+NO_HIT = 2.0
+SWEEP_PASSES = 3
+
+
+@nb.njit(cache=True, inline="always")
+def to_local(px, py, tx, ty, angle):
+    c = math.cos(angle)
+    s = math.sin(angle)
+    dx = px - tx
+    dy = py - ty
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+@nb.njit(cache=True, inline="always")
+def to_world(px, py, tx, ty, angle):
+    c = math.cos(angle)
+    s = math.sin(angle)
+    return c * px - s * py + tx, s * px + c * py + ty
+
+
+@nb.njit(cache=True, inline="always")
+def rotate(px, py, angle):
+    c = math.cos(angle)
+    s = math.sin(angle)
+    return c * px - s * py, s * px + c * py
+
+
+@nb.njit(cache=True)
+def ray_circle(sx, sy, dx, dy, cx, cy, radius):
+    """Entering hit of ``s + t d`` (t in [0, 1]) with a circle: (t, nx, ny); t = NO_HIT if none."""
+    fx = sx - cx
+    fy = sy - cy
+    c = fx * fx + fy * fy - radius * radius
+    if c <= 0.0:
+        return NO_HIT, 0.0, 0.0  # starts inside: not an entering hit
+    a = dx * dx + dy * dy
+    if a <= 1e-30:
+        return NO_HIT, 0.0, 0.0
+    b = fx * dx + fy * dy
+    if b >= 0.0:
+        return NO_HIT, 0.0, 0.0  # moving away
+    disc = b * b - a * c
+    if disc < 0.0:
+        return NO_HIT, 0.0, 0.0
+    t = (-b - math.sqrt(disc)) / a
+    if t < 0.0 or t > 1.0:
+        return NO_HIT, 0.0, 0.0
+    nx = fx + t * dx
+    ny = fy + t * dy
+    norm = math.sqrt(nx * nx + ny * ny)
+    if norm <= 0.0:
+        return NO_HIT, 0.0, 0.0
+    return t, nx / norm, ny / norm
+
+
+@nb.njit(cache=True)
+def ray_capsule(sx, sy, dx, dy, ax, ay, bx, by, radius):
+    """Entering hit of ``s + t d`` with the capsule around segment a-b: (t, nx, ny)."""
+    ex = bx - ax
+    ey = by - ay
+    length = math.sqrt(ex * ex + ey * ey)
+    best_t, best_nx, best_ny = ray_circle(sx, sy, dx, dy, ax, ay, radius)
+    t, nx, ny = ray_circle(sx, sy, dx, dy, bx, by, radius)
+    if t < best_t:
+        best_t, best_nx, best_ny = t, nx, ny
+    if length <= 1e-15:
+        return best_t, best_nx, best_ny
+    ux = ex / length
+    uy = ey / length
+    # the two flat sides: lines offset by +-radius along the normal
+    side_x = -uy
+    side_y = ux
+    dist0 = (sx - ax) * side_x + (sy - ay) * side_y
+    rate = dx * side_x + dy * side_y
+    for sign in (1.0, -1.0):
+        d0 = sign * dist0
+        dr = sign * rate
+        if d0 > radius and dr < 0.0:
+            t = (radius - d0) / dr
+            if 0.0 <= t <= 1.0 and t < best_t:
+                hx = sx + t * dx - ax
+                hy = sy + t * dy - ay
+                along = hx * ux + hy * uy
+                if 0.0 <= along <= length:
+                    best_t = t
+                    best_nx = sign * side_x
+                    best_ny = sign * side_y
+    return best_t, best_nx, best_ny
+
+
+@nb.njit(cache=True)
+def distance_segment(px, py, ax, ay, bx, by):
+    """Distance from p to segment a-b and the unit direction from the segment to p."""
+    ex = bx - ax
+    ey = by - ay
+    e2 = ex * ex + ey * ey
+    t = 0.0
+    if e2 > 0.0:
+        t = ((px - ax) * ex + (py - ay) * ey) / e2
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+    qx = px - (ax + t * ex)
+    qy = py - (ay + t * ey)
+    d = math.sqrt(qx * qx + qy * qy)
+    if d > 0.0:
+        return d, qx / d, qy / d
+    if e2 > 0.0:
+        length = math.sqrt(e2)
+        return 0.0, -ey / length, ex / length
+    return 0.0, 0.0, 1.0
+
+
+@nb.njit(cache=True)
+def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count):
+    """Signed distance from p (in the shape's frame) to shape k's surface, and the outward normal."""
+    if kind[k] == CIRCLE:
+        qx = px - a[k, 0]
+        qy = py - a[k, 1]
+        d = math.sqrt(qx * qx + qy * qy)
+        if d > 0.0:
+            return d - radius[k], qx / d, qy / d
+        return -radius[k], 0.0, 1.0
+    if kind[k] == SEGMENT:
+        d, nx, ny = distance_segment(px, py, a[k, 0], a[k, 1], b[k, 0], b[k, 1])
+        return d - radius[k], nx, ny
+    start = vertex_start[k]
+    count = vertex_count[k]
+    # convex, counter-clockwise: inside when on the inner side of every edge
+    inside = True
+    best_plane = -1e300
+    plane_nx = 0.0
+    plane_ny = 1.0
+    best_d = 1e300
+    best_nx = 0.0
+    best_ny = 1.0
+    for m in range(count):
+        ax = vertices[start + m, 0]
+        ay = vertices[start + m, 1]
+        n2 = start + (m + 1) % count
+        bx = vertices[n2, 0]
+        by = vertices[n2, 1]
+        ex = bx - ax
+        ey = by - ay
+        length = math.sqrt(ex * ex + ey * ey)
+        if length <= 0.0:
+            continue
+        onx = ey / length
+        ony = -ex / length
+        plane = (px - ax) * onx + (py - ay) * ony
+        if plane > 0.0:
+            inside = False
+        if plane > best_plane:
+            best_plane = plane
+            plane_nx = onx
+            plane_ny = ony
+        d, nx, ny = distance_segment(px, py, ax, ay, bx, by)
+        if d < best_d:
+            best_d = d
+            best_nx = nx
+            best_ny = ny
+    if inside:
+        return best_plane - radius[k], plane_nx, plane_ny
+    return best_d - radius[k], best_nx, best_ny
+
+
+@nb.njit(cache=True)
+def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count):
+    """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny)."""
+    dx = ex - sx
+    dy = ey - sy
+    r = radius[k] + grow
+    if kind[k] == CIRCLE:
+        return ray_circle(sx, sy, dx, dy, a[k, 0], a[k, 1], r)
+    if kind[k] == SEGMENT:
+        return ray_capsule(sx, sy, dx, dy, a[k, 0], a[k, 1], b[k, 0], b[k, 1], r)
+    sd, _, _ = signed_distance(k, sx, sy, kind, radius, a, b, vertices, vertex_start, vertex_count)
+    if sd < grow:
+        return NO_HIT, 0.0, 0.0  # starts inside: the push-out handles it
+    start = vertex_start[k]
+    count = vertex_count[k]
+    best_t = NO_HIT
+    best_nx = 0.0
+    best_ny = 0.0
+    for m in range(count):
+        n2 = start + (m + 1) % count
+        t, nx, ny = ray_capsule(sx, sy, dx, dy, vertices[start + m, 0], vertices[start + m, 1],
+                                vertices[n2, 0], vertices[n2, 1], r)
+        if t < best_t:
+            best_t, best_nx, best_ny = t, nx, ny
+    return best_t, best_nx, best_ny
+
+
+@nb.njit(cache=True)
+def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices, vertex_start, vertex_count,
+                 body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
+                 body_previous, body_current):
+    """First contact of the move s -> e (world) with any collider.
+
+    Returns (t, contact_x, contact_y, normal_x, normal_y, shape) in world coordinates; t is
+    NO_HIT when nothing is hit. On the first pass moving shapes are swept from their previous
+    to their current transform; later passes start at the end of the step (current only).
+    """
+    best_t = NO_HIT
+    best_cx = ex
+    best_cy = ey
+    best_nx = 0.0
+    best_ny = 0.0
+    best_k = -1
+    dx = ex - sx
+    dy = ey - sy
+    lo_x = min(sx, ex)
+    hi_x = max(sx, ex)
+    lo_y = min(sy, ey)
+    hi_y = max(sy, ey)
+    x0 = int(math.floor((lo_x - origin_x) * inv_cell))
+    x1 = int(math.floor((hi_x - origin_x) * inv_cell))
+    y0 = int(math.floor((lo_y - origin_y) * inv_cell))
+    y1 = int(math.floor((hi_y - origin_y) * inv_cell))
+    x0 = max(x0, 0)
+    y0 = max(y0, 0)
+    x1 = min(x1, gnx - 1)
+    y1 = min(y1, gny - 1)
+    for cy in range(y0, y1 + 1):
+        for cx in range(x0, x1 + 1):
+            c = cy * gnx + cx
+            for m in range(cell_start[c], cell_start[c + 1]):
+                k = cell_shapes[m]
+                t, nx, ny = ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start,
+                                      vertex_count)
+                if t < best_t:
+                    best_t = t
+                    best_nx = nx
+                    best_ny = ny
+                    best_k = k
+                    best_cx = sx + t * dx
+                    best_cy = sy + t * dy
+    for m in range(moving.shape[0]):
+        k = moving[m]
+        q = body[k]
+        cur_x = body_current[q, 0]
+        cur_y = body_current[q, 1]
+        cur_a = body_current[q, 2]
+        if first_pass:
+            lsx, lsy = to_local(sx, sy, body_previous[q, 0], body_previous[q, 1], body_previous[q, 2])
+        else:
+            lsx, lsy = to_local(sx, sy, cur_x, cur_y, cur_a)
+        lex, ley = to_local(ex, ey, cur_x, cur_y, cur_a)
+        t, nx, ny = ray_shape(k, lsx, lsy, lex, ley, grow, kind, radius, a, b, vertices, vertex_start,
+                              vertex_count)
+        if t < best_t:
+            best_t = t
+            best_nx, best_ny = rotate(nx, ny, cur_a)
+            best_k = k
+            best_cx, best_cy = to_world(lsx + t * (lex - lsx), lsy + t * (ley - lsy), cur_x, cur_y, cur_a)
+    return best_t, best_cx, best_cy, best_nx, best_ny, best_k
+
+
+@nb.njit(cache=True)
+def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, body,
+                    cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
+    """The collider p overlaps most (distance below ``grow``): (distance, nx, ny, shape) or shape -1."""
+    best_d = grow
+    best_nx = 0.0
+    best_ny = 0.0
+    best_k = -1
+    cx = int(math.floor((px - origin_x) * inv_cell))
+    cy = int(math.floor((py - origin_y) * inv_cell))
+    if 0 <= cx < gnx and 0 <= cy < gny:
+        c = cy * gnx + cx
+        for m in range(cell_start[c], cell_start[c + 1]):
+            k = cell_shapes[m]
+            d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count)
+            if d < best_d:
+                best_d, best_nx, best_ny, best_k = d, nx, ny, k
+    for m in range(moving.shape[0]):
+        k = moving[m]
+        q = body[k]
+        lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
+        d, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count)
+        if d < best_d:
+            wx, wy = rotate(nx, ny, body_current[q, 2])
+            best_d, best_nx, best_ny, best_k = d, wx, wy, k
+    return best_d, best_nx, best_ny, best_k
+
+
+@nb.njit(parallel=True, cache=True)
+def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
+                    kind, radius, a, b, vertices, vertex_start, vertex_count, body, friction, elasticity,
+                    cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
+                    body_previous, body_current, hit_body, hit_move, hit_point):
+    """Clamp every particle's move previous -> position against the colliders (step 7).
+
+    ``hit_body[i]`` gets the moving body whose surface stopped the particle (-1: none or a
+    static one), ``hit_move[i]`` what the clamp took off the particle's move (m), and
+    ``hit_point[i]`` where (world), so the coupling can give the body the opposite impulse.
+    """
+    for i in nb.prange(count):
+        sx = previous[i, 0]
+        sy = previous[i, 1]
+        ex = position[i, 0]
+        ey = position[i, 1]
+        target_x = ex
+        target_y = ey
+        touched = -1
+        for p in range(SWEEP_PASSES):
+            t, cx, cy, nx, ny, k = earliest_hit(
+                sx, sy, ex, ey, p == 0, particle_radius, kind, radius, a, b, vertices, vertex_start,
+                vertex_count, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny,
+                moving, body_previous, body_current,
+            )
+            if k < 0:
+                break
+            if body[k] >= 0 and touched < 0:
+                touched = body[k]
+            # the rest of the move, split into normal and tangential parts
+            rx = ex - cx
+            ry = ey - cy
+            into = rx * nx + ry * ny
+            tx = rx - into * nx
+            ty = ry - into * ny
+            keep = 1.0 - fluid_friction * friction[k]
+            if keep < 0.0:
+                keep = 0.0
+            bounce = -elasticity[k] * into if into < 0.0 else 0.0
+            sx = cx + skin * nx
+            sy = cy + skin * ny
+            ex = sx + keep * tx + bounce * nx
+            ey = sy + keep * ty + bounce * ny
+            if p == SWEEP_PASSES - 1:
+                ex = sx
+                ey = sy
+        # a particle that starts or ends inside a collider (spawned there, or squeezed by a
+        # body) is pushed out along the nearest surface normal
+        for _ in range(2):
+            d, nx, ny, k = deepest_overlap(
+                ex, ey, particle_radius, kind, radius, a, b, vertices, vertex_start, vertex_count, body,
+                cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
+            )
+            if k < 0:
+                break
+            if body[k] >= 0 and touched < 0:
+                touched = body[k]
+            lift = particle_radius - d + skin
+            ex += lift * nx
+            ey += lift * ny
+        position[i, 0] = ex
+        position[i, 1] = ey
+        hit_body[i] = touched
+        hit_move[i, 0] = target_x - ex
+        hit_move[i, 1] = target_y - ey
+        hit_point[i, 0] = ex
+        hit_point[i, 1] = ey
+
+
+@nb.njit(parallel=True, cache=True)
+def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, body, group,
+                  cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
+                  contact_count, contact_distance, contact_normal, contact_owner):
+    """For every particle the nearest surfaces within ``reach`` (one per collider group, at most
+    ``contact_distance.shape[1]``, nearest first): distance, outward normal and shape index."""
+    slots = contact_distance.shape[1]
+    for i in nb.prange(count):
+        px = position[i, 0]
+        py = position[i, 1]
+        n = 0
+        cx = int(math.floor((px - origin_x) * inv_cell))
+        cy = int(math.floor((py - origin_y) * inv_cell))
+        lo = 0
+        hi = 0
+        if 0 <= cx < gnx and 0 <= cy < gny:
+            c = cy * gnx + cx
+            lo = cell_start[c]
+            hi = cell_start[c + 1]
+        total = (hi - lo) + moving.shape[0]
+        for m in range(total):
+            if m < hi - lo:
+                k = cell_shapes[lo + m]
+                d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count)
+            else:
+                k = moving[m - (hi - lo)]
+                q = body[k]
+                lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
+                d, lnx, lny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start,
+                                              vertex_count)
+                nx, ny = rotate(lnx, lny, body_current[q, 2])
+            if d >= reach:
+                continue
+            # one contact per collider group: the nearest of its pieces
+            same = -1
+            for s in range(n):
+                if group[contact_owner[i, s]] == group[k]:
+                    same = s
+            if same >= 0:
+                if d < contact_distance[i, same]:
+                    contact_distance[i, same] = d
+                    contact_normal[i, same, 0] = nx
+                    contact_normal[i, same, 1] = ny
+                    contact_owner[i, same] = k
+                continue
+            if n < slots:
+                slot = n
+                n += 1
+            else:
+                slot = -1
+                worst = d
+                for s in range(n):
+                    if contact_distance[i, s] > worst:
+                        worst = contact_distance[i, s]
+                        slot = s
+                if slot < 0:
+                    continue
+            contact_distance[i, slot] = d
+            contact_normal[i, slot, 0] = nx
+            contact_normal[i, slot, 1] = ny
+            contact_owner[i, slot] = k
+        contact_count[i] = n
+
+
+def transforms_array(bodies) -> np.ndarray:
+    """(B, 3) array of (x, y, angle) of pymunk bodies, for the kernels above."""
+    out = np.zeros((max(len(bodies), 1), 3))
+    for q, body_ in enumerate(bodies):
+        out[q, 0] = body_.position.x
+        out[q, 1] = body_.position.y
+        out[q, 2] = body_.angle
+    return out

@@ -1,0 +1,239 @@
+"""The pymunk side of a level: static walls, dynamic and kinematic bodies, and the grab joint.
+
+>>> from game.level import parse_level
+>>> level = parse_level({"format": "splashbox.level/1", "world": {"size": [2.0, 1.0]},
+...     "colliders": [{"kind": "box", "center": [1.0, 0.5], "size": [0.2, 0.2],
+...                    "body": "dynamic", "density": 500.0, "id": "crate"}]})
+>>> world = World(level)
+>>> [b.id for b in world.bodies], round(world.bodies[0].body.mass, 3)
+(['crate'], 20.0)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pymunk
+import pymunk.autogeometry
+
+from game.level import Collider, Level
+
+# collision categories: the mouse grip must not collide with anything
+GRIP_FORCE_PER_KG = 2000.0  # N per kg of the held body: drags firmly, never teleports
+WALL_THICKNESS = 1.0  # m, the closed world's walls lie outside the world rectangle
+
+
+@dataclass
+class Body:
+    """A non-static body of the level: its id, pymunk body and level collider."""
+
+    id: str
+    body: pymunk.Body
+    collider: Collider
+    shapes: list
+
+
+def _polygon_pieces(points) -> list[list[tuple[float, float]]]:
+    """Convex pieces of a simple polygon (the polygon itself when it is convex)."""
+    pts = [tuple(map(float, p)) for p in points]
+    if _is_convex(pts):
+        return [pts]
+    area = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1]))
+    if area < 0:
+        pts = pts[::-1]
+    pieces = pymunk.autogeometry.convex_decomposition(pts + [pts[0]], 0.0)
+    out = []
+    for piece in pieces:
+        verts = [(float(v.x), float(v.y)) for v in piece]
+        if len(verts) > 1 and verts[0] == verts[-1]:
+            verts = verts[:-1]
+        if len(verts) >= 3:
+            out.append(verts)
+    return out or [pts]
+
+
+def _is_convex(pts) -> bool:
+    sign = 0
+    n = len(pts)
+    for i in range(n):
+        (x0, y0), (x1, y1), (x2, y2) = pts[i], pts[(i + 1) % n], pts[(i + 2) % n]
+        cross = (x1 - x0) * (y2 - y1) - (y1 - y0) * (x2 - x1)
+        if abs(cross) < 1e-12:
+            continue
+        s = 1 if cross > 0 else -1
+        if sign == 0:
+            sign = s
+        elif s != sign:
+            return False
+    return True
+
+
+def _centroid(pts) -> tuple[float, float, float]:
+    """Area-weighted centroid and area of a simple polygon."""
+    area = cx = cy = 0.0
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1]):
+        cross = x0 * y1 - x1 * y0
+        area += cross
+        cx += (x0 + x1) * cross
+        cy += (y0 + y1) * cross
+    area *= 0.5
+    return cx / (6.0 * area), cy / (6.0 * area), abs(area)
+
+
+def collider_outline(c: Collider) -> tuple[tuple[float, float], list[list[tuple[float, float]]]]:
+    """The collider's centre and its convex pieces relative to it (boxes and polygons)."""
+    if c.kind == "box":
+        w, h = c.size
+        hw, hh = 0.5 * w, 0.5 * h
+        ca, sa = math.cos(c.angle), math.sin(c.angle)
+        corners = [(-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh)]
+        return tuple(c.center), [[(ca * x - sa * y, sa * x + ca * y) for x, y in corners]]
+    if c.kind == "polygon":
+        cx, cy, _ = _centroid([tuple(p) for p in c.points])
+        rel = [(float(x) - cx, float(y) - cy) for x, y in c.points]
+        return (cx, cy), _polygon_pieces(rel)
+    raise ValueError(c.kind)
+
+
+class World:
+    """Builds the pymunk Space of a level and keeps its non-static bodies in level order."""
+
+    def __init__(self, level: Level):
+        self.level = level
+        self.space = pymunk.Space()
+        self.space.gravity = tuple(level.world.gravity)
+        self.static_shapes: list[tuple[pymunk.Shape, int]] = []  # (shape, collider group)
+        self.bodies: list[Body] = []
+        self.kinematic: list[tuple[Body, object, tuple[float, float], float]] = []
+        ids = level.body_ids()
+        index = 0
+        for group, collider in enumerate(level.colliders):
+            if collider.body == "static":
+                for shape in self._shapes(self.space.static_body, collider, static=True):
+                    self.static_shapes.append((shape, group))
+                continue
+            body = self._body(collider)
+            shapes = self._shapes(body, collider, static=False)
+            self.space.add(body, *shapes)
+            entry = Body(ids[index], body, collider, shapes)
+            index += 1
+            self.bodies.append(entry)
+            if collider.body == "kinematic":
+                self.kinematic.append((entry, collider.motion, tuple(body.position), float(body.angle)))
+        self.wall_groups = []
+        if level.world.bounds == "closed":
+            self._walls(len(level.colliders))
+        for shape, _ in self.static_shapes:
+            self.space.add(shape)
+        self.by_id = {b.id: b for b in self.bodies}
+        self.mouse = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.grip: pymunk.PivotJoint | None = None
+        self.held: Body | None = None
+        self.time = 0.0
+
+    # -- construction ---------------------------------------------------------------------
+    def _body(self, c: Collider) -> pymunk.Body:
+        if c.body == "kinematic":
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        else:
+            body = pymunk.Body(1.0, 1.0)
+        if c.kind == "circle":
+            body.position = tuple(c.center)
+        else:
+            center, _ = collider_outline(c)
+            body.position = center
+        return body
+
+    def _shapes(self, body: pymunk.Body, c: Collider, static: bool) -> list[pymunk.Shape]:
+        shapes: list[pymunk.Shape] = []
+        if c.kind == "segment":
+            shapes.append(pymunk.Segment(body, tuple(c.a), tuple(c.b), float(c.radius or 0.0)))
+        elif c.kind == "circle":
+            offset = tuple(c.center) if static else (0.0, 0.0)
+            shapes.append(pymunk.Circle(body, float(c.radius), offset))
+        else:
+            center, pieces = collider_outline(c)
+            for piece in pieces:
+                if static:
+                    piece = [(x + center[0], y + center[1]) for x, y in piece]
+                shapes.append(pymunk.Poly(body, piece))
+        for shape in shapes:
+            shape.friction = float(c.friction)
+            shape.elasticity = float(c.elasticity)
+            if c.body == "dynamic":
+                shape.density = float(c.density)
+        return shapes
+
+    def _walls(self, first_group: int) -> None:
+        w, h = self.level.world.size
+        t = WALL_THICKNESS
+        boxes = [
+            [(-t, -t), (w + t, -t), (w + t, 0.0), (-t, 0.0)],  # floor
+            [(-t, h), (w + t, h), (w + t, h + t), (-t, h + t)],  # ceiling
+            [(-t, 0.0), (0.0, 0.0), (0.0, h), (-t, h)],  # left
+            [(w, 0.0), (w + t, 0.0), (w + t, h), (w, h)],  # right
+        ]
+        for k, pts in enumerate(boxes):
+            shape = pymunk.Poly(self.space.static_body, pts)
+            shape.friction = 0.5
+            self.static_shapes.append((shape, first_group + k))
+            self.wall_groups.append(first_group + k)
+
+    # -- the step ---------------------------------------------------------------------------
+    def drive_kinematic(self, t: float, dt: float) -> None:
+        """Set every kinematic body's velocity so it reaches its motion's pose at ``t + dt``."""
+        for entry, motion, (x0, y0), a0 in self.kinematic:
+            body = entry.body
+            if motion.kind == "oscillate":
+                ax, ay = motion.axis
+                norm = math.hypot(ax, ay)
+                ax, ay = ax / norm, ay / norm
+                omega = 2.0 * math.pi / motion.period
+
+                def offset(time, ax=ax, ay=ay, omega=omega, motion=motion):
+                    s = motion.amplitude * math.sin(omega * time + motion.phase)
+                    return s * ax, s * ay
+
+                ox0, oy0 = offset(t)
+                ox1, oy1 = offset(t + dt)
+                # exact poses (no drift), with the matching velocity for pymunk's contacts
+                body.position = (x0 + ox0, y0 + oy0)
+                body.velocity = ((ox1 - ox0) / dt, (oy1 - oy0) / dt)
+            elif motion.kind == "rotate":
+                body.angle = a0 + motion.speed * t
+                body.angular_velocity = motion.speed
+
+    def grab(self, point: tuple[float, float]) -> bool:
+        """Take hold of the dynamic body under ``point``; False when there is none."""
+        self.release()
+        hit = self.space.point_query_nearest(tuple(point), 0.0, pymunk.ShapeFilter())
+        if hit is None or hit.shape is None or hit.shape.body.body_type != pymunk.Body.DYNAMIC:
+            return False
+        body = hit.shape.body
+        entry = next((b for b in self.bodies if b.body is body), None)
+        if entry is None:
+            return False
+        self.mouse.position = tuple(point)
+        self.mouse.velocity = (0.0, 0.0)
+        joint = pymunk.PivotJoint(self.mouse, body, (0.0, 0.0), body.world_to_local(tuple(point)))
+        joint.max_force = GRIP_FORCE_PER_KG * body.mass
+        joint.error_bias = (1.0 - 0.15) ** 60.0
+        self.space.add(joint)
+        self.grip = joint
+        self.held = entry
+        return True
+
+    def move_grip(self, point: tuple[float, float], dt: float) -> None:
+        """Move the grip toward ``point`` over the next step."""
+        if self.grip is None:
+            return
+        old = self.mouse.position
+        self.mouse.velocity = ((point[0] - old.x) / dt, (point[1] - old.y) / dt)
+        self.mouse.position = tuple(point)
+
+    def release(self) -> None:
+        if self.grip is not None:
+            self.space.remove(self.grip)
+        self.grip = None
+        self.held = None

@@ -1,0 +1,615 @@
+"""The Simulation: a level's pymunk world, its fluid and its zones, advanced in fixed steps.
+
+One step of ``dt`` (ARCHITECTURE.md, "One fixed step"):
+
+1. inputs (grab / move / release) and kinematic motion;
+2. the impulses the fluid gave each body last step, then ``space.step(dt)``;
+3. the moving bodies' previous and current transforms;
+4. to 8. the fluid, in substeps (more when the CFL limit asks): emit, predict, neighbour grid,
+   wall contacts, relaxation, swept clamp, velocities, viscosity; moving bodies are
+   interpolated between their two transforms across the substeps;
+9. each body's share of the fluid's momentum, summed in particle order;
+10. zones: drains remove particles, goals count them.
+
+>>> from game.level import parse_level
+>>> level = parse_level({"format": "splashbox.level/1", "world": {"size": [0.4, 0.4]},
+...     "fluid": {"spacing": 0.04}, "emitters": [{"kind": "block", "min": [0, 0], "max": [0.2, 0.2]}]})
+>>> sim = Simulation(level)
+>>> sim.run(0.1)
+>>> s = sim.summary(); (s["particles"], s["escaped"], s["nan"], s["steps"])
+(25, 0, 0, 12)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from game.fluid.boundary import Contacts
+from game.fluid.clavet import ClavetSolver
+from game.fluid.grid import Grid
+from game.fluid.particles import Particles
+from game.fluid.presets import parameter_table, resolve_params
+from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
+from game.physics.colliders import ColliderSet
+from game.physics.sweep import deepest_overlap, find_contacts, sweep_particles, transforms_array
+from game.physics.world import World
+
+DEFAULT_DT = 1.0 / 120.0
+WATER_DENSITY = 1000.0  # kg/m^2 (2-D)
+PARTICLE_RADIUS = 0.3  # of the spacing: the disc the sweep keeps off the walls
+SKIN = 1e-5  # m left between a clamped particle and the surface
+MAX_CFL_SUBSTEPS = 64
+
+SOLVERS = {"clavet": ClavetSolver}
+
+
+@dataclass(frozen=True)
+class Input:
+    """A player input for the next step: ``grab`` / ``move`` a point (world m), or ``release``."""
+
+    type: str
+    point: tuple[float, float] | None = None
+
+
+# -- per-particle passes ---------------------------------------------------------------------
+
+
+@nb.njit(parallel=True, cache=True)
+def predict(position, previous, velocity, count, gx, gy, dt):
+    """Gravity and prediction (step 4): v += g dt, x_prev = x, x += v dt."""
+    for i in nb.prange(count):
+        velocity[i, 0] += gx * dt
+        velocity[i, 1] += gy * dt
+        previous[i, 0] = position[i, 0]
+        previous[i, 1] = position[i, 1]
+        position[i, 0] += velocity[i, 0] * dt
+        position[i, 1] += velocity[i, 1] * dt
+
+
+@nb.njit(parallel=True, cache=True)
+def update_velocity(position, previous, velocity, count, dt):
+    """v = (x - x_prev) / dt (step 8)."""
+    inv = 1.0 / dt
+    for i in nb.prange(count):
+        velocity[i, 0] = (position[i, 0] - previous[i, 0]) * inv
+        velocity[i, 1] = (position[i, 1] - previous[i, 1]) * inv
+
+
+@nb.njit(cache=True)
+def fastest(velocity, count):
+    """Largest particle speed (fixed order)."""
+    best = 0.0
+    for i in range(count):
+        s = velocity[i, 0] * velocity[i, 0] + velocity[i, 1] * velocity[i, 1]
+        if s > best:
+            best = s
+    return math.sqrt(best)
+
+
+@nb.njit(cache=True)
+def finite_mask(position, velocity, count, keep):
+    """keep[i] = position and velocity finite; returns how many are not."""
+    bad = 0
+    for i in range(count):
+        ok = (np.isfinite(position[i, 0]) and np.isfinite(position[i, 1])
+              and np.isfinite(velocity[i, 0]) and np.isfinite(velocity[i, 1]))
+        keep[i] = ok
+        if not ok:
+            bad += 1
+    return bad
+
+
+@nb.njit(cache=True)
+def outside_mask(position, count, lo_x, lo_y, hi_x, hi_y, keep):
+    """keep[i] &= particle inside the rectangle; returns how many are outside."""
+    out = 0
+    for i in range(count):
+        x = position[i, 0]
+        y = position[i, 1]
+        if x < lo_x or x > hi_x or y < lo_y or y > hi_y:
+            if keep[i]:
+                out += 1
+            keep[i] = False
+    return out
+
+
+@nb.njit(cache=True)
+def inside_rect_remove(position, count, lo_x, lo_y, hi_x, hi_y, keep):
+    """Mark the particles inside the rectangle for removal (a drain); returns how many."""
+    removed = 0
+    for i in range(count):
+        x = position[i, 0]
+        y = position[i, 1]
+        if lo_x <= x <= hi_x and lo_y <= y <= hi_y and keep[i]:
+            keep[i] = False
+            removed += 1
+    return removed
+
+
+
+@nb.njit(cache=True)
+def count_in_rect(position, count, lo_x, lo_y, hi_x, hi_y):
+    n = 0
+    for i in range(count):
+        x = position[i, 0]
+        y = position[i, 1]
+        if lo_x <= x <= hi_x and lo_y <= y <= hi_y:
+            n += 1
+    return n
+
+
+@nb.njit(cache=True)
+def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contact_push, shape_body,
+                  hit_body, hit_move, hit_point, position, body_center, impulse):
+    """Sum, in particle order, what the fluid gave each moving body this substep (step 9).
+
+    A wall push that moved a particle by d gave it momentum m d / dt: the body gets the
+    opposite, at the contact. A clamp that took a move m off a particle took m * move / dt
+    of its momentum: the body gets it. ``impulse[q]`` accumulates (Jx, Jy, torque).
+    """
+    scale = particle_mass / dt
+    for i in range(count):
+        for k in range(contact_count[i]):
+            q = shape_body[contact_owner[i, k]]
+            if q < 0:
+                continue
+            jx = -scale * contact_push[i, k, 0]
+            jy = -scale * contact_push[i, k, 1]
+            rx = position[i, 0] - body_center[q, 0]
+            ry = position[i, 1] - body_center[q, 1]
+            impulse[q, 0] += jx
+            impulse[q, 1] += jy
+            impulse[q, 2] += rx * jy - ry * jx
+        q = hit_body[i]
+        if q >= 0:
+            jx = scale * hit_move[i, 0]
+            jy = scale * hit_move[i, 1]
+            rx = hit_point[i, 0] - body_center[q, 0]
+            ry = hit_point[i, 1] - body_center[q, 1]
+            impulse[q, 0] += jx
+            impulse[q, 1] += jy
+            impulse[q, 2] += rx * jy - ry * jx
+
+
+@nb.njit(cache=True)
+def inside_solids(position, count, depth, kind, radius, a, b, vertices, vertex_start, vertex_count, body,
+                  cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
+    """How many particles lie deeper than ``depth`` inside a collider."""
+    n = 0
+    for i in range(count):
+        d, _, _, k = deepest_overlap(position[i, 0], position[i, 1], -depth, kind, radius, a, b, vertices,
+                                     vertex_start, vertex_count, body, cell_start, cell_shapes, origin_x,
+                                     origin_y, inv_cell, gnx, gny, moving, body_current)
+        if k >= 0:
+            n += 1
+    return n
+
+
+class Simulation:
+    """A level in motion. Headless: no arcade, no OpenGL.
+
+    ``solver``, ``dt`` and ``spacing`` override the level's settings.
+    """
+
+    def __init__(self, level: Level, *, solver: str | None = None, dt: float | None = None,
+                 spacing: float | None = None):
+        self.level = level
+        fluid = level.fluid
+        self.solver_name = solver or fluid.solver
+        if self.solver_name not in SOLVERS:
+            raise ValueError(f"unknown solver {self.solver_name!r}")
+        self.spacing = float(spacing or fluid.spacing)
+        table = parameter_table(self.solver_name)
+        overrides = {k: v for k, v in fluid.params_dict().items() if k in table}
+        self.params = resolve_params(self.solver_name, fluid.preset, overrides)
+        self.dt = float(dt or DEFAULT_DT)
+        self.fluid = SOLVERS[self.solver_name](self.spacing, self.params)
+        h = self.fluid.kernel_radius
+        self.kernel_radius = h
+        self.particle_radius = PARTICLE_RADIUS * self.spacing
+        self.particle_mass = WATER_DENSITY * self.spacing**2
+        self.gravity = tuple(level.world.gravity)
+
+        self.world = World(level)
+        width, height = level.world.size
+        margin = 2.0 * h
+        lower, upper = (-margin, -margin), (width + margin, height + margin)
+        self.grid = Grid(lower, upper, h)
+        shapes = [(shape, -1, group) for shape, group in self.world.static_shapes]
+        for q, body in enumerate(self.world.bodies):
+            group = level.colliders.index(body.collider)
+            shapes += [(shape, q, group) for shape in body.shapes]
+        self.colliders = ColliderSet(shapes, lower, upper, max(2.0 * h, 0.05))
+        self.has_bodies = bool(self.world.bodies)
+
+        expected = sum(emitter_count(e, self.spacing, self.duration) for e in level.emitters)
+        self.particles = Particles(max(expected, 64))
+        self.contacts = Contacts(self.particles.capacity)
+        self._work(self.particles.capacity)
+        self.body_previous = transforms_array([b.body for b in self.world.bodies])
+        self.body_current = self.body_previous.copy()
+        self.impulse = np.zeros((max(len(self.world.bodies), 1), 3))
+
+        self.step_count = 0
+        self.time = 0.0
+        self.emitted = 0
+        self.drained = 0
+        self.nonfinite = 0
+        self.substeps_used = 0
+        self.cfl_limited_steps = 0
+        self.won = False
+        self.won_step: int | None = None
+        self._inputs: list[Input] = []
+        self._stream_rows = [0.0 for _ in level.emitters]
+        self._blocks_done = False
+        self.goal_ids = level.goal_ids()
+        self.goals = [z for z in level.zones if z.kind == "goal"]
+        self.drains = [z for z in level.zones if z.kind == "drain"]
+        self.goal_counts = [0 for _ in self.goals]
+        self.peak_density_error = 0.0
+
+    # -- set-up helpers ---------------------------------------------------------------------
+    @property
+    def duration(self) -> float:
+        return float(self.level.duration or DEFAULT_SECONDS)
+
+    def _work(self, capacity: int) -> None:
+        self.awake = np.ones(capacity, dtype=np.bool_)
+        self.keep = np.ones(capacity, dtype=np.bool_)
+        self.hit_body = np.full(capacity, -1, dtype=np.int64)
+        self.hit_move = np.zeros((capacity, 2))
+        self.hit_point = np.zeros((capacity, 2))
+
+    def _ensure_capacity(self) -> None:
+        if self.contacts.capacity < self.particles.capacity:
+            self.contacts = Contacts(self.particles.capacity)
+            self._work(self.particles.capacity)
+
+    # -- inputs -------------------------------------------------------------------------------
+    def push_input(self, event: Input) -> None:
+        """Queue an input; it takes effect at the start of the next step."""
+        self._inputs.append(event)
+
+    def grab(self, point) -> None:
+        self.push_input(Input("grab", (float(point[0]), float(point[1]))))
+
+    def move(self, point) -> None:
+        self.push_input(Input("move", (float(point[0]), float(point[1]))))
+
+    def release(self) -> None:
+        self.push_input(Input("release"))
+
+    def _apply_inputs(self) -> None:
+        for event in self._inputs:
+            if event.type == "grab":
+                self.world.grab(event.point)
+            elif event.type == "move":
+                self.world.move_grip(event.point, self.dt)
+            elif event.type == "release":
+                self.world.release()
+        self._inputs.clear()
+
+    # -- emitters -----------------------------------------------------------------------------
+    def _emit(self, dt: float) -> None:
+        s = self.spacing
+        batches_p = []
+        batches_v = []
+        if not self._blocks_done:
+            for e in self.level.emitters:
+                if e.kind != "block":
+                    continue
+                nx, ny, x0, y0 = block_lattice(e, s)
+                gx, gy = np.meshgrid(x0 + s * np.arange(nx), y0 + s * np.arange(ny))
+                pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+                batches_p.append(pts)
+                batches_v.append(np.zeros_like(pts))
+            self._blocks_done = True
+        t0 = self.time
+        for k, e in enumerate(self.level.emitters):
+            if e.kind != "stream":
+                continue
+            stop = e.stop if e.stop is not None else math.inf
+            active = max(0.0, min(t0 + dt, stop) - max(t0, e.start))
+            if active <= 0.0:
+                continue
+            across = max(1, int(math.floor(e.width / s + 1e-9)))
+            self._stream_rows[k] += e.rate / across * active
+            rows = int(math.floor(self._stream_rows[k]))
+            if rows <= 0:
+                continue
+            self._stream_rows[k] -= rows
+            dx, dy = e.direction
+            norm = math.hypot(dx, dy)
+            dx, dy = dx / norm, dy / norm
+            offsets = (np.arange(across) - 0.5 * (across - 1)) * (e.width / across)
+            # rows emitted during this step have travelled for part of it already
+            ages = (np.arange(rows)[::-1] + 0.5) * (active / rows)
+            for age in ages:
+                travel = e.speed * age
+                px = e.position[0] + dx * travel - dy * offsets
+                py = e.position[1] + dy * travel + dx * offsets
+                batches_p.append(np.stack([px, py], axis=1))
+                batches_v.append(np.tile([dx * e.speed, dy * e.speed], (across, 1)))
+        if batches_p:
+            pts = np.concatenate(batches_p)
+            vel = np.concatenate(batches_v)
+            self.particles.add(pts, vel)
+            self.emitted += len(pts)
+            self._ensure_capacity()
+
+    # -- the step -----------------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance one fixed step of ``dt``."""
+        dt = self.dt
+        world = self.world
+        self._apply_inputs()
+        if self.has_bodies:
+            self._apply_body_impulses()
+            self.body_previous = transforms_array([b.body for b in world.bodies])
+            world.drive_kinematic(self.time, dt)
+        world.space.step(dt)
+        if self.has_bodies:
+            self.body_current = transforms_array([b.body for b in world.bodies])
+        self._emit(dt)
+        substeps = self._substeps()
+        sub_dt = dt / substeps
+        for k in range(substeps):
+            self._fluid_substep(sub_dt, k, substeps)
+        self._zones()
+        self.step_count += 1
+        self.time = self.step_count * dt
+
+    def _substeps(self) -> int:
+        base = int(self.params["substeps"])
+        n = self.particles.count
+        if n == 0:
+            return base
+        vmax = fastest(self.particles.velocity, n) + abs(self.gravity[1]) * self.dt
+        limit = self.params["cfl"] * self.kernel_radius
+        needed = int(math.ceil(vmax * self.dt / limit)) if limit > 0 else base
+        if needed > base:
+            self.cfl_limited_steps += 1
+        count = min(max(base, needed), MAX_CFL_SUBSTEPS)
+        self.substeps_used = max(self.substeps_used, count)
+        return count
+
+    def _fluid_substep(self, dt: float, k: int, substeps: int) -> None:
+        p = self.particles
+        n = p.count
+        if n == 0:
+            return
+        c = self.colliders
+        if self.has_bodies:
+            f0 = k / substeps
+            f1 = (k + 1) / substeps
+            previous = self.body_previous + f0 * (self.body_current - self.body_previous)
+            current = self.body_previous + f1 * (self.body_current - self.body_previous)
+        else:
+            previous = current = self.body_current
+        predict(p.position, p.previous, p.velocity, n, self.gravity[0], self.gravity[1], dt)
+        self.grid.sort(p)
+        contacts = self.contacts
+        find_contacts(
+            p.position, n, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
+            c.vertex_count, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
+            1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
+            contacts.count, contacts.distance, contacts.normal, contacts.owner,
+        )
+        self.fluid.relax(p, self.grid, contacts, dt, self.awake)
+        self.peak_density_error = max(self.peak_density_error, self.fluid.max_density_error)
+        sweep_particles(
+            p.position, p.previous, n, self.particle_radius, SKIN, self.params["friction"],
+            c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.body, c.friction,
+            c.elasticity, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
+            c.nx, c.ny, c.moving, previous, current, self.hit_body, self.hit_move, self.hit_point,
+        )
+        update_velocity(p.position, p.previous, p.velocity, n, dt)
+        self.fluid.viscosity(p, self.grid, dt, self.awake)
+        if self.has_bodies:
+            body_impulses(
+                n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, c.body,
+                self.hit_body, self.hit_move, self.hit_point, p.position, current, self.impulse,
+            )
+        # a particle that became non-finite is removed before it can poison the grid
+        bad = finite_mask(p.position, p.velocity, n, self.keep)
+        if bad:
+            self.nonfinite += bad
+            p.keep(self.keep)
+
+    def _apply_body_impulses(self) -> None:
+        for q, entry in enumerate(self.world.bodies):
+            body = entry.body
+            if body.body_type != body.DYNAMIC:
+                continue
+            jx, jy, torque = self.impulse[q]
+            body.velocity = (body.velocity.x + jx / body.mass, body.velocity.y + jy / body.mass)
+            body.angular_velocity += torque / body.moment
+        self.impulse[:] = 0.0
+
+    def _zones(self) -> None:
+        p = self.particles
+        n = p.count
+        keep = self.keep
+        keep[:n] = True
+        removed = 0
+        for z in self.drains:
+            removed += inside_rect_remove(p.position, n, z.min[0], z.min[1], z.max[0], z.max[1], keep)
+        if self.level.world.bounds == "open":
+            w, h = self.level.world.size
+            removed += outside_mask(p.position, n, 0.0, 0.0, w, h, keep)
+        if removed:
+            p.keep(keep)
+            self.drained += removed
+        n = p.count
+        for g, z in enumerate(self.goals):
+            self.goal_counts[g] = count_in_rect(p.position, n, z.min[0], z.min[1], z.max[0], z.max[1])
+        if self.goals and not self.won and all(self._goal_met(g) for g in range(len(self.goals))):
+            self.won = True
+            self.won_step = self.step_count + 1
+
+    def _goal_fraction(self, g: int) -> float:
+        return self.goal_counts[g] / self.emitted if self.emitted else 0.0
+
+    def _goal_met(self, g: int) -> bool:
+        return self._goal_fraction(g) >= self.goals[g].target
+
+    # -- running and reporting ----------------------------------------------------------------
+    def run(self, seconds: float, on_step=None) -> None:
+        """Step until ``seconds`` of simulated time have passed (from now)."""
+        steps = int(round(seconds / self.dt))
+        for _ in range(steps):
+            self.step()
+            if on_step is not None:
+                on_step(self)
+
+    def escaped(self) -> int:
+        """Particles outside a closed world or deeper than half their radius inside a solid."""
+        p = self.particles
+        n = p.count
+        if n == 0:
+            return 0
+        c = self.colliders
+        out = 0
+        if self.level.world.bounds == "closed":
+            w, h = self.level.world.size
+            keep = np.ones(n, dtype=np.bool_)
+            out = outside_mask(p.position, n, 0.0, 0.0, w, h, keep)
+        inside = inside_solids(
+            p.position, n, 0.5 * self.particle_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
+            c.vertex_count, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
+            c.nx, c.ny, c.moving, self.body_current,
+        )
+        return out + inside
+
+    def kinetic_energy(self) -> float:
+        """Kinetic energy of the fluid per unit mass (J/kg), in a fixed order."""
+        n = self.particles.count
+        if n == 0:
+            return 0.0
+        v = self.particles.velocity[:n]
+        return float(0.5 * np.sum(v * v) / n)
+
+    def body_states(self) -> list[dict]:
+        out = []
+        for entry in self.world.bodies:
+            b = entry.body
+            out.append({
+                "id": entry.id,
+                "position": [float(b.position.x), float(b.position.y)],
+                "angle": float(b.angle),
+                "velocity": [float(b.velocity.x), float(b.velocity.y)],
+                "angular_velocity": float(b.angular_velocity),
+            })
+        return out
+
+    def goal_report(self) -> list[dict]:
+        return [
+            {"id": gid, "fraction": self._goal_fraction(g), "target": float(z.target), "met": self._goal_met(g)}
+            for g, (gid, z) in enumerate(zip(self.goal_ids, self.goals))
+        ]
+
+    def state_hash(self) -> str:
+        """Hex sha256 of the particle state (by id) and the bodies' state: the determinism check."""
+        p = self.particles
+        n = p.count
+        order = p.by_id()
+        digest = hashlib.sha256()
+        digest.update(np.int64(self.step_count).tobytes())
+        digest.update(np.ascontiguousarray(p.ids[:n][order]).tobytes())
+        digest.update(np.ascontiguousarray(p.position[:n][order]).tobytes())
+        digest.update(np.ascontiguousarray(p.velocity[:n][order]).tobytes())
+        for entry in self.world.bodies:
+            b = entry.body
+            digest.update(np.array([b.position.x, b.position.y, b.angle, b.velocity.x, b.velocity.y,
+                                    b.angular_velocity], dtype=np.float64).tobytes())
+        return digest.hexdigest()
+
+    def summary(self) -> dict:
+        """The ``--json`` summary of CONTRACT.md section 1 (timing keys are added by the caller)."""
+        p = self.particles
+        n = p.count
+        bad = finite_mask(p.position, p.velocity, n, self.keep) if n else 0
+        return {
+            "level": self.level.path,
+            "solver": self.solver_name,
+            "particles": n,
+            "emitted": self.emitted,
+            "drained": self.drained,
+            "escaped": self.escaped(),
+            "nan": self.nonfinite + bad,
+            "steps": self.step_count,
+            "sim_seconds": self.step_count * self.dt,
+            "dt": self.dt,
+            "spacing": self.spacing,
+            "goals": self.goal_report(),
+            "won": self.won,
+            "won_step": self.won_step,
+            "state_hash": self.state_hash(),
+            "bodies": [{k: s[k] for k in ("id", "position", "angle", "velocity")} for s in self.body_states()],
+            "kinetic_energy": self.kinetic_energy(),
+            "peak_density_error": self.peak_density_error,
+            "max_substeps": self.substeps_used,
+            "cfl_limited_steps": self.cfl_limited_steps,
+        }
+
+    def meta(self) -> str:
+        """JSON of the dump's ``meta`` entry."""
+        return json.dumps({
+            "level": self.level.path, "solver": self.solver_name, "dt": self.dt, "spacing": self.spacing,
+            "kernel_radius": self.kernel_radius, "particle_mass": self.particle_mass,
+            "rest_density": WATER_DENSITY, "params": self.params,
+        })
+
+
+def _dispatchers():
+    """Every numba kernel of the package (for the compile report)."""
+    import game.fluid.boundary
+    import game.fluid.clavet
+    import game.fluid.grid
+    import game.fluid.kernels
+    import game.physics.sweep
+    import game.sim
+
+    modules = (game.fluid.boundary, game.fluid.clavet, game.fluid.grid, game.fluid.kernels,
+               game.physics.sweep, game.sim)
+    seen = []
+    for module in modules:
+        for value in vars(module).values():
+            if isinstance(value, nb.core.registry.CPUDispatcher) and value not in seen:
+                seen.append(value)
+    return seen
+
+
+def warm_up() -> int:
+    """Compile (or load from numba's cache) every kernel on a tiny scene; returns how many kernel
+    signatures had to be compiled in this process (0 when the cache served them all)."""
+    from game.level import parse_level
+
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [0.6, 0.4], "bounds": "closed"},
+        "fluid": {"spacing": 0.04},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [0.24, 0.2]},
+                     {"kind": "stream", "position": [0.3, 0.3], "direction": [1, 0], "speed": 1.0,
+                      "width": 0.04, "rate": 50}],
+        "colliders": [
+            {"kind": "segment", "a": [0.3, 0.0], "b": [0.4, 0.1], "radius": 0.01},
+            {"kind": "polygon", "points": [[0.45, 0.0], [0.55, 0.0], [0.5, 0.05]]},
+            {"kind": "circle", "center": [0.5, 0.3], "radius": 0.03},
+            {"kind": "box", "center": [0.15, 0.3], "size": [0.06, 0.06], "body": "dynamic", "density": 500},
+            {"kind": "box", "center": [0.3, 0.3], "size": [0.04, 0.02], "body": "kinematic",
+             "motion": {"kind": "rotate", "speed": 1.0}},
+        ],
+        "zones": [{"kind": "drain", "min": [0.55, 0.0], "max": [0.6, 0.05]},
+                  {"kind": "goal", "min": [0.0, 0.0], "max": [0.3, 0.2], "target": 0.5}],
+    }, "<warm-up>")
+    sim = Simulation(level)
+    sim.run(2 * sim.dt)
+    sim.summary()
+    return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())
