@@ -319,6 +319,11 @@ class Simulation:
             if active <= 0.0:
                 continue
             across = max(1, int(math.floor(e.width / s + 1e-9)))
+            if e.speed > 0.0:
+                # rows closer than a spacing would start the stream compressed: a stream too
+                # dense for its width widens until it carries its rate at rest density
+                across = max(across, int(math.ceil(e.rate * s / e.speed - 1e-9)))
+            spread = max(e.width, across * s) if across * s > e.width + 1e-12 else e.width
             self._stream_rows[k] += e.rate / across * active
             rows = int(math.floor(self._stream_rows[k]))
             if rows <= 0:
@@ -327,7 +332,7 @@ class Simulation:
             dx, dy = e.direction
             norm = math.hypot(dx, dy)
             dx, dy = dx / norm, dy / norm
-            offsets = (np.arange(across) - 0.5 * (across - 1)) * (e.width / across)
+            offsets = (np.arange(across) - 0.5 * (across - 1)) * (spread / across)
             # rows emitted during this step have travelled for part of it already
             ages = (np.arange(rows)[::-1] + 0.5) * (active / rows)
             for age in ages:

@@ -82,7 +82,7 @@ BAD_LEVEL_ERRORS: dict[str, tuple[str, str]] = {
     "not_utf8.json": ("", "not UTF-8 text: byte 0xe9 at line 3"),
     "oscillate_zero_period.json": ("colliders[0].motion.period", "must be > 0, got 0"),
     "param_not_whole.json": ("fluid.params.iterations", "must be a whole number, got 2.5"),
-    "param_out_of_range.json": ("fluid.params.iterations", "must be in [1, 20], got 100"),
+    "param_out_of_range.json": ("fluid.params.iterations", "must be in [1, 50], got 100"),
     "replay_as_level.json": ("format", '"splashbox.replay/1" file, not a level'),
     "self_intersecting_polygon.json": ("colliders[0].points", "crosses itself"),
     "size_as_string.json": ("world.size", "must be an array of two numbers"),

@@ -46,6 +46,11 @@ from game.fluid.boundary import (
 from game.fluid.kernels import row_range, separation_direction
 
 COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
+# A relaxation pass removes a fixed fraction of the density error whatever the step, so the
+# velocity it leaves (move / dt) would grow without bound as substeps get shorter: an
+# overlap from an emitter or a squeeze against a wall would then blow up. No pass moves a
+# particle faster than this (m/s), of the order of a game water's sound speed.
+CORRECTION_SPEED = 20.0
 
 
 @nb.njit(parallel=True, cache=True)
@@ -129,8 +134,12 @@ def update_pressures(count, density, near_density, response, dt, rest_density, r
 @nb.njit(parallel=True, cache=True)
 def relax_positions(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, dt,
                     pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
-                    table, displacement, contact_push, awake):
-    """The gathered displacement of every particle (eq. 6): pairs, then walls."""
+                    table, displacement, contact_push, awake, max_move):
+    """The gathered displacement of every particle (eq. 6): pairs, then walls.
+
+    A pass moves no particle further than ``max_move``: a squeezed cluster then relaxes over a
+    few passes instead of blowing apart in one.
+    """
     h = kernel_radius
     h2 = h * h
     half_dt2 = 0.5 * dt * dt
@@ -174,6 +183,14 @@ def relax_positions(position, ids, count, particle_cell, cell_start, nx, ny, ker
                 contact_push[i, k, 1] += py
                 dx += px
                 dy_ += py
+        length = math.sqrt(dx * dx + dy_ * dy_)
+        if length > max_move:
+            scale = max_move / length
+            dx *= scale
+            dy_ *= scale
+            for k in range(contact_count[i]):
+                contact_push[i, k, 0] *= scale
+                contact_push[i, k, 1] *= scale
         displacement[i, 0] = dx
         displacement[i, 1] = dy_
 
@@ -296,6 +313,7 @@ class ClavetSolver:
         n = particles.count
         self._reserve(particles.capacity)
         nb_ = neighbours
+        self.max_move = min(0.25 * self.kernel_radius, CORRECTION_SPEED * dt)
         memory = self.params["pressure_memory"]
         carried = particles.pressure
         total = self.total_pressure
@@ -308,7 +326,7 @@ class ClavetSolver:
             # below correct only what that pressure leaves (the residual), not the whole weight
             relax_positions(
                 *table, dt, carried, self.near_pressure, contacts.count, contacts.distance,
-                contacts.normal, self.table, self.displacement, contacts.push, awake,
+                contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
@@ -333,7 +351,7 @@ class ClavetSolver:
                 break
             relax_positions(
                 *table, dt, self.pressure_step, self.near_pressure, contacts.count,
-                contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
+                contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,

@@ -108,8 +108,8 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
         "clavet": {
             "kernel_scale": 2.5,
             "rest_density": 1.0,
-            "sigma": 0.02,
-            "beta": 0.5,
+            "sigma": 1.0,
+            "beta": 4.0,
             "friction": 0.6,
             "sleep_speed": 0.0,
             "substeps": 4,
@@ -124,8 +124,8 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
         "pbf": {
             "kernel_scale": 2.5,
             "rest_density": 1.0,
-            "sigma": 0.02,
-            "beta": 0.5,
+            "sigma": 1.0,
+            "beta": 4.0,
             "friction": 0.6,
             "sleep_speed": 0.0,
             "substeps": 2,
