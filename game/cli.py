@@ -59,7 +59,7 @@ def _load(args):
     from dataclasses import replace
 
     from game.fluid.presets import SOLVERS
-    from game.level import load_level, parse_level, level_to_dict
+    from game.level import level_to_dict, load_level, parse_level
 
     level = load_level(args.level)
     if args.solver is not None and args.solver not in SOLVERS:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import numpy as np
-
 from conftest import ROOT, run_cli, run_json
 
 SMALL = {

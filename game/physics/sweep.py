@@ -23,7 +23,7 @@ import math
 import numba as nb
 import numpy as np
 
-from game.physics.colliders import CIRCLE, POLYGON, SEGMENT
+from game.physics.colliders import CIRCLE, SEGMENT
 
 NO_HIT = 2.0
 SWEEP_PASSES = 3
