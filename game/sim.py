@@ -323,7 +323,7 @@ class Simulation:
                 # rows closer than a spacing would start the stream compressed: a stream too
                 # dense for its width widens until it carries its rate at rest density
                 across = max(across, int(math.ceil(e.rate * s / e.speed - 1e-9)))
-            spread = max(e.width, across * s) if across * s > e.width + 1e-12 else e.width
+            spread = max(e.width, across * s)
             self._stream_rows[k] += e.rate / across * active
             rows = int(math.floor(self._stream_rows[k]))
             if rows <= 0:

@@ -131,6 +131,14 @@ def update_pressures(count, density, near_density, response, dt, rest_density, r
         near_pressure[i] = near_stiffness * stiffness * excess if excess > 0.0 else 0.0
 
 
+@nb.njit(cache=True, inline="always")
+def wall_push(table, distance, kernel_radius, half_dt2, pressure, near_pressure):
+    """Push a wall gives a particle (along its normal): mirrored ghosts carry the particle's own
+    pressure, so the pair factor dt^2 / 2 doubles to dt^2."""
+    return 2.0 * half_dt2 * (pressure * wall_lookup(table, distance, kernel_radius, PUSH)
+                             + near_pressure * wall_lookup(table, distance, kernel_radius, NEAR_PUSH))
+
+
 @nb.njit(parallel=True, cache=True)
 def relax_positions(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, dt,
                     pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
@@ -173,24 +181,22 @@ def relax_positions(position, ids, count, particle_cell, cell_start, nx, ny, ker
                     dx -= magnitude * ux
                     dy_ -= magnitude * uy
             for k in range(contact_count[i]):
-                d = contact_distance[i, k]
-                # mirrored ghosts carry the particle's own pressure: 2 * dt^2 / 2 = dt^2
-                magnitude = 2.0 * half_dt2 * (pi * wall_lookup(table, d, h, PUSH)
-                                              + ni * wall_lookup(table, d, h, NEAR_PUSH))
-                px = magnitude * contact_normal[i, k, 0]
-                py = magnitude * contact_normal[i, k, 1]
-                contact_push[i, k, 0] += px
-                contact_push[i, k, 1] += py
-                dx += px
-                dy_ += py
+                magnitude = wall_push(table, contact_distance[i, k], h, half_dt2, pi, ni)
+                dx += magnitude * contact_normal[i, k, 0]
+                dy_ += magnitude * contact_normal[i, k, 1]
+        scale = 1.0
         length = math.sqrt(dx * dx + dy_ * dy_)
         if length > max_move:
             scale = max_move / length
             dx *= scale
             dy_ *= scale
+        if awake[i]:
+            # what each wall gave this pass, scaled like the move it is part of
             for k in range(contact_count[i]):
-                contact_push[i, k, 0] *= scale
-                contact_push[i, k, 1] *= scale
+                magnitude = scale * wall_push(table, contact_distance[i, k], h, half_dt2,
+                                              pressure_step[i], near_pressure[i])
+                contact_push[i, k, 0] += magnitude * contact_normal[i, k, 0]
+                contact_push[i, k, 1] += magnitude * contact_normal[i, k, 1]
         displacement[i, 0] = dx
         displacement[i, 1] = dy_
 
