@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from game.level import parse_level
 from game.sim import Simulation
@@ -20,15 +19,7 @@ def tank_level(**fluid):
     }, "tank")
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: a still pool keeps jittering at about 0.2 m/s "
-                   "(the bottom layer is pressed onto the clamp radius); see docs/known-issues.md")
-def test_water_poured_into_a_closed_tank_settles():
-    sim = Simulation(tank_level())
-    sim.run(20.0)
-    assert sim.kinetic_energy() < 2e-4
-
-
-def test_water_poured_into_a_closed_tank_stays_in_it():
+def test_water_poured_into_a_closed_tank_stays_and_settles():
     sim = Simulation(tank_level())
     sim.run(3.0)
     poured = sim.particles.count
@@ -41,8 +32,9 @@ def test_water_poured_into_a_closed_tank_stays_in_it():
     assert s["escaped"] == 0
     assert s["nan"] == 0
     assert s["particles"] == poured
-    # calmer than while pouring, even though it does not come fully to rest (see the xfail above)
-    assert energies[-1] < 0.8 * max(energies[:3]), energies
+    # settled: the fluid's kinetic energy has fallen to a trickle (J/kg: ~ (2 cm/s)^2 / 2)
+    assert energies[-1] < 2e-4, energies
+    assert energies[-1] < 0.05 * max(energies[:3]), energies
     # and all of it is inside the world rectangle
     pos = sim.particles.position[: sim.particles.count]
     assert np.all((pos >= 0) & (pos <= [0.8, 0.6]))

@@ -3,8 +3,8 @@
 A collider is treated, near a particle, as the half plane behind its surface filled with
 fluid at rest ("ghost" particles at the spacing's number density): the ghosts add to the
 particle's density and near density, so water neither sticks to a wall (missing neighbours
-would pull it in) nor piles up against it, and they push back with the particle's own
-pressure, which is how a wall, or a floating body, carries water pressure.
+would pull it in) nor piles up against it, and the particle's pressure pushes it off them,
+which is how a wall, or a floating body, carries water pressure.
 
 The sums over the half plane depend only on the distance d from the particle to the wall,
 so they are tabulated once per kernel radius and spacing and read by linear interpolation.

@@ -43,7 +43,7 @@ from game.fluid.boundary import (
     wall_lookup,
     wall_table,
 )
-from game.fluid.kernels import row_range, separation_direction
+from game.fluid.kernels import row_range, separation_direction, xsph_smoothing
 
 COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
 # A relaxation pass removes a fixed fraction of the density error whatever the step, so the
@@ -133,10 +133,12 @@ def update_pressures(count, density, near_density, response, dt, rest_density, r
 
 @nb.njit(cache=True, inline="always")
 def wall_push(table, distance, kernel_radius, half_dt2, pressure, near_pressure):
-    """Push a wall gives a particle (along its normal): mirrored ghosts carry the particle's own
-    pressure, so the pair factor dt^2 / 2 doubles to dt^2."""
-    return 2.0 * half_dt2 * (pressure * wall_lookup(table, distance, kernel_radius, PUSH)
-                             + near_pressure * wall_lookup(table, distance, kernel_radius, NEAR_PUSH))
+    """Push a wall gives a particle (along its normal): the pair term with the ghosts' own
+    pressure taken as zero. Ghosts that mirrored the particle's pressure (twice the push) made a
+    stiff wall spring that rang against the swept clamp: a still pool then jittered at about
+    0.2 m/s (kinetic energy 0.03 J/kg), 100 times what it does with this push."""
+    return half_dt2 * (pressure * wall_lookup(table, distance, kernel_radius, PUSH)
+                       + near_pressure * wall_lookup(table, distance, kernel_radius, NEAR_PUSH))
 
 
 @nb.njit(parallel=True, cache=True)
@@ -296,6 +298,7 @@ class ClavetSolver:
         self.tolerance = float(params.get("tolerance", 0.0))
         self.last_iterations = 0
         self.has_viscosity = params["sigma"] > 0.0 or params["beta"] > 0.0
+        self.xsph = float(params.get("xsph", 0.0))
         self.capacity = 0
         self.max_density_error = 0.0
         self.mean_density_error = 0.0
@@ -372,14 +375,19 @@ class ClavetSolver:
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """Pairwise viscosity impulses on the velocities (after ``v = (x - x_prev) / dt``)."""
-        if not self.has_viscosity:
-            return
         n = particles.count
         self._reserve(particles.capacity)
         nb_ = neighbours
-        viscosity_impulses(
-            particles.position, particles.velocity, particles.ids, n, nb_.particle_cell, nb_.cell_start,
-            nb_.nx, nb_.ny, self.kernel_radius, dt, self.sigma, self.beta, self.pair_limit,
-            self.new_velocity, awake,
-        )
-        particles.velocity[:n] = self.new_velocity[:n]
+        if self.has_viscosity:
+            viscosity_impulses(
+                particles.position, particles.velocity, particles.ids, n, nb_.particle_cell, nb_.cell_start,
+                nb_.nx, nb_.ny, self.kernel_radius, dt, self.sigma, self.beta, self.pair_limit,
+                self.new_velocity, awake,
+            )
+            particles.velocity[:n] = self.new_velocity[:n]
+        if self.xsph > 0.0:
+            xsph_smoothing(
+                particles.position, particles.velocity, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
+                self.kernel_radius, self.xsph, self.new_velocity,
+            )
+            particles.velocity[:n] = self.new_velocity[:n]

@@ -42,3 +42,42 @@ def separation_direction(id_i, id_j):
     angle = 2.0 * math.pi * (((lo * 7919 + hi * 104729) * GOLDEN) % 1.0)
     sign = 1.0 if id_i < id_j else -1.0
     return sign * math.cos(angle), sign * math.sin(angle)
+
+
+@nb.njit(parallel=True, cache=True)
+def xsph_smoothing(position, velocity, count, particle_cell, cell_start, nx, ny, kernel_radius, strength,
+                   new_velocity):
+    """XSPH (Monaghan 1989): each velocity moves ``strength`` of the way toward its neighbours'
+    kernel-weighted mean, ``v_i += c sum_j w_ij (v_j - v_i) / sum_j w_ij`` with w = (1 - q)^2.
+    It damps particle-scale noise while the flow keeps its momentum (pairs trade symmetric
+    weights; the normalisation makes it stable for any c in [0, 1])."""
+    h = kernel_radius
+    h2 = h * h
+    for i in nb.prange(count):
+        xi = position[i, 0]
+        yi = position[i, 1]
+        sx = 0.0
+        sy = 0.0
+        total = 0.0
+        cell = particle_cell[i]
+        for dy in range(-1, 2):
+            lo, hi = row_range(cell_start, nx, ny, cell, dy)
+            for j in range(lo, hi):
+                if j == i:
+                    continue
+                rx = position[j, 0] - xi
+                ry = position[j, 1] - yi
+                r2 = rx * rx + ry * ry
+                if r2 >= h2:
+                    continue
+                w = 1.0 - math.sqrt(r2) / h
+                w *= w
+                sx += w * (velocity[j, 0] - velocity[i, 0])
+                sy += w * (velocity[j, 1] - velocity[i, 1])
+                total += w
+        if total > 0.0:
+            new_velocity[i, 0] = velocity[i, 0] + strength * sx / total
+            new_velocity[i, 1] = velocity[i, 1] + strength * sy / total
+        else:
+            new_velocity[i, 0] = velocity[i, 0]
+            new_velocity[i, 1] = velocity[i, 1]

@@ -38,6 +38,7 @@ _COMMON = (
     Parameter("sleep_speed", 0.0, 1.0, "speed (m/s) under which a settled region may sleep; 0 never"),
     Parameter("substeps", 1, 32, "fluid substeps per simulation step (more when the CFL limit asks)", integer=True),
     Parameter("cfl", 0.05, 1.0, "largest move per substep, in kernel radii"),
+    Parameter("xsph", 0.0, 1.0, "XSPH velocity smoothing per substep (damps particle-scale noise)"),
 )
 
 SOLVER_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
@@ -60,7 +61,6 @@ SOLVER_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
         Parameter("scorr_k", 0.0, 1.0, "artificial pressure strength (tensile instability)"),
         Parameter("scorr_n", 1, 8, "artificial pressure exponent", integer=True),
         Parameter("scorr_dq", 0.0, 0.9, "artificial pressure reference distance, in kernel radii"),
-        Parameter("xsph", 0.0, 0.5, "XSPH velocity smoothing"),
         Parameter("vorticity", 0.0, 1.0, "vorticity confinement strength (0: off)"),
     ),
 }
@@ -78,10 +78,11 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "sleep_speed": 0.0,
             "substeps": 4,
             "cfl": 0.4,
-            "relaxation": 0.5,
+            "xsph": 0.0,
+            "relaxation": 0.3,
             "pressure_memory": 0.0,
             "near_stiffness": 0.0,
-            "iterations": 1,
+            "iterations": 2,
             "min_iterations": 1,
             "tolerance": 0.0,
         },
@@ -114,10 +115,11 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "sleep_speed": 0.0,
             "substeps": 4,
             "cfl": 0.4,
-            "relaxation": 0.5,
+            "xsph": 0.0,
+            "relaxation": 0.3,
             "pressure_memory": 0.0,
             "near_stiffness": 0.0,
-            "iterations": 1,
+            "iterations": 2,
             "min_iterations": 1,
             "tolerance": 0.0,
         },
