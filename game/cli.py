@@ -91,15 +91,17 @@ def _command_run(args) -> int:
 
     level = _load(args)
     events = None
+    dt = args.dt
     if args.replay:
         from game.replay import load_replay
 
         replay = load_replay(args.replay)
         events = replay.events_by_step()
+        dt = dt or replay.dt  # the inputs are at step numbers of the replay's step
     compile_start = time.perf_counter()
     compiled = warm_up()
     compile_seconds = time.perf_counter() - compile_start
-    sim = Simulation(level, solver=args.solver, dt=args.dt, spacing=args.spacing)
+    sim = Simulation(level, solver=args.solver, dt=dt, spacing=args.spacing)
     seconds = args.seconds or sim.duration
     steps = int(round(seconds / sim.dt))
     recorder = _Dump(sim, args.dump_every) if args.dump else None
