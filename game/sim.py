@@ -2,14 +2,15 @@
 
 One step of ``dt`` (ARCHITECTURE.md, "One fixed step"):
 
-1. inputs (grab / move / release) and kinematic motion;
-2. the impulses the fluid gave each body last step, then ``space.step(dt)``;
-3. the moving bodies' previous and current transforms;
-4. to 8. the fluid, in substeps (more when the CFL limit asks): emit, predict, neighbour grid,
-   wall contacts, relaxation, swept clamp, velocities, viscosity; moving bodies are
-   interpolated between their two transforms across the substeps;
-9. each body's share of the fluid's momentum, summed in particle order;
-10. zones: drains remove particles, goals count them.
+1. inputs (grab / move / release); emitters;
+2. substeps (the preset's count, more when the CFL limit asks), each: the impulses the fluid
+   gave each body in the last substep, kinematic motion, ``space.step``, the moving bodies'
+   transforms before and after it; then the fluid: predict, neighbour grid, wall contacts,
+   relaxation, swept clamp (in each moving body's frame), velocities, viscosity, and each
+   body's share of the fluid's momentum, summed in particle order;
+3. zones: drains remove particles, goals count them.
+
+A level without dynamic or kinematic bodies never steps pymunk and does no coupling work.
 
 >>> from game.level import parse_level
 >>> level = parse_level({"format": "splashbox.level/1", "world": {"size": [0.4, 0.4]},
@@ -352,23 +353,32 @@ class Simulation:
     def step(self) -> None:
         """Advance one fixed step of ``dt``."""
         dt = self.dt
-        world = self.world
         self._apply_inputs()
-        if self.has_bodies:
-            self._apply_body_impulses()
-            self.body_previous = transforms_array([b.body for b in world.bodies])
-            world.drive_kinematic(self.time, dt)
-        world.space.step(dt)
-        if self.has_bodies:
-            self.body_current = transforms_array([b.body for b in world.bodies])
         self._emit(dt)
         substeps = self._substeps()
         sub_dt = dt / substeps
         for k in range(substeps):
-            self._fluid_substep(sub_dt, k, substeps)
+            if self.has_bodies:
+                self._step_bodies(self.time + k * sub_dt, sub_dt)
+            self._fluid_substep(sub_dt)
         self._zones()
         self.step_count += 1
         self.time = self.step_count * dt
+
+    def _step_bodies(self, t: float, dt: float) -> None:
+        """The rigid side of one fluid substep: the fluid's impulses of the last substep, kinematic
+        motion, ``space.step``, and the transforms before and after it for the body-frame sweep.
+
+        The bodies step with the fluid's substeps, not once per step, so the fluid feels a body's
+        reaction within a substep and the body-frame sweep sees its real transforms. (Coupling is
+        not yet stable: a light box dropped into water still bounces out; see known-issues.md.)
+        """
+        world = self.world
+        self._apply_body_impulses()
+        self.body_previous = transforms_array([b.body for b in world.bodies])
+        world.drive_kinematic(t, dt)
+        world.space.step(dt)
+        self.body_current = transforms_array([b.body for b in world.bodies])
 
     def _substeps(self) -> int:
         base = int(self.params["substeps"])
@@ -384,19 +394,13 @@ class Simulation:
         self.substeps_used = max(self.substeps_used, count)
         return count
 
-    def _fluid_substep(self, dt: float, k: int, substeps: int) -> None:
+    def _fluid_substep(self, dt: float) -> None:
         p = self.particles
         n = p.count
         if n == 0:
             return
         c = self.colliders
-        if self.has_bodies:
-            f0 = k / substeps
-            f1 = (k + 1) / substeps
-            previous = self.body_previous + f0 * (self.body_current - self.body_previous)
-            current = self.body_previous + f1 * (self.body_current - self.body_previous)
-        else:
-            previous = current = self.body_current
+        previous, current = self.body_previous, self.body_current
         predict(p.position, p.previous, p.velocity, n, self.gravity[0], self.gravity[1], dt)
         self.grid.sort(p)
         contacts = self.contacts
