@@ -51,6 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--dump")
     run.add_argument("--dump-every", type=_positive("--dump-every"), default=1.0 / 30.0)
     run.add_argument("--json", action="store_true")
+    run.add_argument("--max-particles", type=_positive("--max-particles"), default=200_000)
     return parser
 
 
@@ -61,7 +62,8 @@ def _load(args):
     from game.fluid.presets import SOLVERS
     from game.level import level_to_dict, load_level, parse_level
 
-    level = load_level(args.level)
+    limit = int(args.max_particles)
+    level = load_level(args.level, max_particles=limit)
     if args.solver is not None and args.solver not in SOLVERS:
         raise BadInput(f"--solver: unknown solver {args.solver!r}, expected one of {', '.join(SOLVERS)}")
     if args.dt is not None and args.dt > 0.1:
@@ -80,7 +82,7 @@ def _load(args):
             table = parameter_table(args.solver)
             params = tuple((k, v) for k, v in fluid.params if k in table)
             changed = replace(changed, fluid=replace(changed.fluid, solver=args.solver, params=params))
-        checked = parse_level(level_to_dict(changed), args.level)
+        checked = parse_level(level_to_dict(changed), args.level, max_particles=limit)
         checked = replace(checked, path=level.path)
         level = replace(level, fluid=checked.fluid, duration=checked.duration, path=level.path)
     return level

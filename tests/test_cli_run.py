@@ -76,6 +76,7 @@ def test_bad_options_give_one_line_and_exit_2(write_level):
         (["--dt", "nan"], "--dt"),
         (["--solver", "magic"], "--solver"),
         (["--spacing", "0.0001"], "spacing"),
+        (["--max-particles", "50"], "more than the limit of 50"),
     ):
         proc = run_cli("run", path, *args)
         assert proc.returncode == 2, (args, proc.stderr)
