@@ -49,8 +49,8 @@ def xsph_smoothing(position, velocity, count, particle_cell, cell_start, nx, ny,
                    new_velocity):
     """XSPH (Monaghan 1989): each velocity moves ``strength`` of the way toward its neighbours'
     kernel-weighted mean, ``v_i += c sum_j w_ij (v_j - v_i) / sum_j w_ij`` with w = (1 - q)^2.
-    It damps particle-scale noise while the flow keeps its momentum (pairs trade symmetric
-    weights; the normalisation makes it stable for any c in [0, 1])."""
+    It damps particle-scale noise; the normalisation makes it stable for any c in [0, 1], at the
+    price of exact momentum conservation (each particle divides by its own weight sum)."""
     h = kernel_radius
     h2 = h * h
     for i in nb.prange(count):
