@@ -146,12 +146,13 @@ def count_in_rect(position, count, lo_x, lo_y, hi_x, hi_y):
 
 
 @nb.njit(cache=True)
-def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contact_push, shape_body,
-                  hit_body, hit_move, hit_point, position, body_center, impulse):
+def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contact_push, contact_point,
+                  shape_body, hit_body, hit_move, hit_point, body_center, impulse):
     """Sum, in particle order, what the fluid gave each moving body this substep (step 9).
 
     A wall push that moved a particle by d gave it momentum m d / dt: the body gets the
-    opposite, at the contact. A clamp that took a move m off a particle took m * move / dt
+    opposite, at the surface point the push's normal starts from (so a push on a circle, along
+    its radius, gives no torque). A clamp that took a move m off a particle took m * move / dt
     of its momentum: the body gets it. ``impulse[q]`` accumulates (Jx, Jy, torque).
     """
     scale = particle_mass / dt
@@ -162,8 +163,8 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
                 continue
             jx = -scale * contact_push[i, k, 0]
             jy = -scale * contact_push[i, k, 1]
-            rx = position[i, 0] - body_center[q, 0]
-            ry = position[i, 1] - body_center[q, 1]
+            rx = contact_point[i, k, 0] - body_center[q, 0]
+            ry = contact_point[i, k, 1] - body_center[q, 1]
             impulse[q, 0] += jx
             impulse[q, 1] += jy
             impulse[q, 2] += rx * jy - ry * jx
@@ -408,7 +409,7 @@ class Simulation:
             p.position, n, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
             c.vertex_count, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
             1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
-            contacts.count, contacts.distance, contacts.normal, contacts.owner,
+            contacts.count, contacts.distance, contacts.normal, contacts.owner, contacts.point,
         )
         self.fluid.relax(p, self.grid, contacts, dt, self.awake)
         self.peak_density_error = max(self.peak_density_error, self.fluid.max_density_error)
@@ -422,8 +423,8 @@ class Simulation:
         self.fluid.viscosity(p, self.grid, dt, self.awake)
         if self.has_bodies:
             body_impulses(
-                n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, c.body,
-                self.hit_body, self.hit_move, self.hit_point, p.position, current, self.impulse,
+                n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, contacts.point, c.body,
+                self.hit_body, self.hit_move, self.hit_point, current, self.impulse,
             )
         # a particle that became non-finite is removed before it can poison the grid
         bad = finite_mask(p.position, p.velocity, n, self.keep)

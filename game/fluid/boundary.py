@@ -96,8 +96,9 @@ class Contacts:
     """Per-particle wall contacts within one kernel radius, filled by the physics side.
 
     For particle ``i``: ``count[i]`` contacts, each with the distance from the particle to
-    the solid's surface, the surface normal pointing out of the solid, and the owner (the
-    index of the collider group it belongs to, see :mod:`game.physics.colliders`). ``push``
+    the solid's surface, the surface normal pointing out of the solid, the surface point the
+    normal starts from (where a push acts on a body), and the owner (the shape's index, see
+    :mod:`game.physics.colliders`). ``push``
     is what the solver writes back: the displacement each contact gave the particle this
     step, from which the coupling derives the impulse on a moving body.
     """
@@ -114,4 +115,5 @@ class Contacts:
         self.distance = np.zeros((capacity, MAX_CONTACTS))
         self.normal = np.zeros((capacity, MAX_CONTACTS, 2))
         self.owner = np.zeros((capacity, MAX_CONTACTS), dtype=np.int32)
+        self.point = np.zeros((capacity, MAX_CONTACTS, 2))
         self.push = np.zeros((capacity, MAX_CONTACTS, 2))

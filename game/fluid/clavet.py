@@ -323,6 +323,7 @@ class ClavetSolver:
         self._reserve(particles.capacity)
         nb_ = neighbours
         self.max_move = min(0.25 * self.kernel_radius, CORRECTION_SPEED * dt)
+        contacts.push[:n] = 0.0  # what the walls give this substep, for the coupling
         memory = self.params["pressure_memory"]
         carried = particles.pressure
         total = self.total_pressure

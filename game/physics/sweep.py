@@ -384,7 +384,7 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
 @nb.njit(parallel=True, cache=True)
 def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, body, group,
                   cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
-                  contact_count, contact_distance, contact_normal, contact_owner):
+                  contact_count, contact_distance, contact_normal, contact_owner, contact_point):
     """For every particle the nearest surfaces within ``reach`` (one per collider group, at most
     ``contact_distance.shape[1]``, nearest first): distance, outward normal and shape index."""
     slots = contact_distance.shape[1]
@@ -425,6 +425,8 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
                     contact_normal[i, same, 0] = nx
                     contact_normal[i, same, 1] = ny
                     contact_owner[i, same] = k
+                    contact_point[i, same, 0] = px - d * nx
+                    contact_point[i, same, 1] = py - d * ny
                 continue
             if n < slots:
                 slot = n
@@ -442,6 +444,8 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
             contact_normal[i, slot, 0] = nx
             contact_normal[i, slot, 1] = ny
             contact_owner[i, slot] = k
+            contact_point[i, slot, 0] = px - d * nx
+            contact_point[i, slot, 1] = py - d * ny
         contact_count[i] = n
 
 
