@@ -22,6 +22,7 @@ from game.level import Collider, Level
 # collision categories: the mouse grip must not collide with anything
 GRIP_FORCE_PER_KG = 2000.0  # N per kg of the held body: drags firmly, never teleports
 WALL_THICKNESS = 1.0  # m, the closed world's walls lie outside the world rectangle
+COLLISION_SLOP = 0.001  # m of overlap pymunk lets resting bodies keep
 
 
 @dataclass
@@ -103,6 +104,8 @@ class World:
         self.level = level
         self.space = pymunk.Space()
         self.space.gravity = tuple(level.world.gravity)
+        # pymunk's defaults assume pixels: 0.1 of allowed overlap is 10 cm in our metres
+        self.space.collision_slop = COLLISION_SLOP
         self.static_shapes: list[tuple[pymunk.Shape, int]] = []  # (shape, collider group)
         self.bodies: list[Body] = []
         self.kinematic: list[tuple[Body, object, tuple[float, float], float]] = []
