@@ -1,0 +1,79 @@
+"""Rigid bodies in the water: buoyancy emerges from pressure, moving colliders keep water out."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from game.level import parse_level
+from game.sim import Simulation
+
+
+def submerged_area_fraction(body, half, surface):
+    """Share of a square body's area below the water line y = surface (any orientation)."""
+    c, s = math.cos(body.angle), math.sin(body.angle)
+    n = 60
+    u = (np.arange(n) + 0.5) / n * 2 * half - half
+    gx, gy = np.meshgrid(u, u)
+    y = body.position.y + s * gx + c * gy
+    return float(np.mean(y < surface))
+
+
+def pool_with_box(density, seconds=6.0):
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [1.4, 0.9]},
+        "fluid": {"spacing": 0.02},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [1.4, 0.45]}],
+        "colliders": [{"kind": "box", "center": [0.7, 0.6], "size": [0.24, 0.24], "body": "dynamic",
+                       "density": density, "id": "box"}],
+    }, "archimedes")
+    sim = Simulation(level)
+    sim.run(seconds)
+    return sim
+
+
+def water_line(sim):
+    pos = sim.particles.position[: sim.particles.count]
+    far = np.abs(pos[:, 0] - 0.7) > 0.35
+    return float(np.sort(pos[far, 1])[-20:].mean() + 0.5 * sim.spacing)
+
+
+@pytest.mark.parametrize("density", [250.0, 500.0, 750.0])
+def test_a_box_floats_with_the_submerged_share_archimedes_gives(density):
+    sim = pool_with_box(density)
+    body = sim.world.bodies[0].body
+    fraction = submerged_area_fraction(body, 0.12, water_line(sim))
+    assert abs(fraction - density / 1000.0) < 0.05, fraction
+    assert abs(body.velocity.y) < 0.1
+    s = sim.summary()
+    assert s["escaped"] == 0 and s["nan"] == 0
+
+
+def test_a_box_denser_than_water_sinks_to_the_floor():
+    sim = pool_with_box(2000.0, seconds=3.0)
+    body = sim.world.bodies[0].body
+    assert body.position.y < 0.13  # resting on the floor (half its height is 0.12)
+
+
+def test_a_kinematic_paddle_keeps_the_water_out_of_itself():
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [1.6, 0.8]},
+        "fluid": {"spacing": 0.025},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [1.6, 0.35]}],
+        "colliders": [{"kind": "box", "center": [0.8, 0.2], "size": [0.05, 0.3], "body": "kinematic",
+                       "motion": {"kind": "oscillate", "axis": [1.0, 0.0], "amplitude": 0.4,
+                                  "period": 2 * math.pi * 0.4 / 2.0}}],
+    }, "paddle")
+    sim = Simulation(level)
+    worst = 0
+    for _ in range(10):
+        sim.run(1.0)
+        worst = max(worst, sim.escaped())
+    s = sim.summary()
+    assert worst == 0 and s["escaped"] == 0 and s["nan"] == 0
+    assert s["particles"] == s["emitted"]
+    assert s["kinetic_energy"] > 0.01  # the paddle really stirs the water
