@@ -77,3 +77,44 @@ def test_a_kinematic_paddle_keeps_the_water_out_of_itself():
     assert worst == 0 and s["escaped"] == 0 and s["nan"] == 0
     assert s["particles"] == s["emitted"]
     assert s["kinetic_energy"] > 0.01  # the paddle really stirs the water
+
+
+def test_a_crate_dragged_under_water_and_released_rises_back():
+    sim = pool_with_box(500.0, seconds=2.0)
+    body = sim.world.bodies[0].body
+    floating = body.position.y
+    sim.grab((body.position.x, body.position.y))
+    target_y = 0.15
+    for k in range(1, 121):  # one second pulling the grip down to near the floor
+        y = floating + (target_y - floating) * min(1.0, k / 90)
+        sim.move((0.7, y))
+        sim.step()
+    held = body.position.y
+    assert held < floating - 0.15, (floating, held)
+    sim.release()
+    sim.run(3.0)
+    assert body.position.y > floating - 0.05, (floating, held, body.position.y)
+    assert sim.summary()["nan"] == 0
+
+
+def test_a_jet_on_a_free_body_conserves_momentum():
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [4.0, 4.0], "gravity": [0.0, 0.0], "bounds": "open"},
+        "fluid": {"spacing": 0.02},
+        "emitters": [{"kind": "stream", "position": [0.5, 2.0], "direction": [1.0, 0.0], "speed": 3.0,
+                      "width": 0.1, "rate": 600, "start": 0.0, "stop": 0.4}],
+        "colliders": [{"kind": "box", "center": [1.3, 2.02], "size": [0.2, 0.2], "body": "dynamic",
+                       "density": 500.0}],
+    }, "momentum")
+    sim = Simulation(level)
+    body = sim.world.bodies[0].body
+    sim.run(0.9)
+    assert sim.drained == 0  # nothing has left the world yet: all momentum is still counted
+    p = sim.particles
+    fluid = sim.particle_mass * p.velocity[: p.count].sum(axis=0)
+    solid = body.mass * np.array([body.velocity.x, body.velocity.y])
+    emitted = sim.particle_mass * sim.emitted * np.array([3.0, 0.0])
+    total = fluid + solid
+    assert solid[0] > 0.1 * emitted[0]  # the jet really pushed the body
+    assert np.linalg.norm(total - emitted) < 0.03 * np.linalg.norm(emitted), (total, emitted, solid)
