@@ -85,7 +85,9 @@ def test_bad_options_give_one_line_and_exit_2(write_level):
         assert "Traceback" not in proc.stderr
 
 
-def test_thesis_levels_load_and_run():
-    for name in ("01-vessels.json", "02-torricelli.json", "03-slope.json"):
+def test_every_level_loads_and_runs():
+    names = sorted(p.name for p in (ROOT / "levels").glob("*.json"))
+    assert names[:3] == ["01-vessels.json", "02-torricelli.json", "03-slope.json"]  # the thesis' three
+    for name in names:
         s = run_json(ROOT / "levels" / name, "--seconds", "0.5")
         assert s["nan"] == 0 and s["escaped"] == 0 and s["particles"] > 0
