@@ -371,8 +371,7 @@ class Simulation:
         motion, ``space.step``, and the transforms before and after it for the body-frame sweep.
 
         The bodies step with the fluid's substeps, not once per step, so the fluid feels a body's
-        reaction within a substep and the body-frame sweep sees its real transforms. (Coupling is
-        not yet stable: a light box dropped into water still bounces out; see known-issues.md.)
+        reaction within a substep and the body-frame sweep sees its real transforms.
         """
         world = self.world
         self._apply_body_impulses()
