@@ -52,6 +52,32 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--dump-every", type=_positive("--dump-every"), default=1.0 / 30.0)
     run.add_argument("--json", action="store_true")
     run.add_argument("--max-particles", type=_positive("--max-particles"), default=200_000)
+
+    replay = sub.add_parser("replay", help="re-run a recorded replay headless")
+    replay.add_argument("replay")
+    replay.add_argument("--check", action="store_true", help="exit 3 when the outcome differs")
+    replay.add_argument("--json", action="store_true")
+
+    play = sub.add_parser("play", help="open the game window")
+    play.add_argument("level", nargs="?")
+    play.add_argument("--replay", help="watch a recorded replay")
+
+    edit = sub.add_parser("edit", help="open the level editor")
+    edit.add_argument("level", nargs="?")
+
+    render = sub.add_parser("render", help="render the last frame of a headless run to a PNG")
+    render.add_argument("level")
+    render.add_argument("--seconds", type=_positive("--seconds"), default=1.0)
+    render.add_argument("-o", "--out", required=True)
+    render.add_argument("--width", type=_positive("--width"), default=1280)
+    render.add_argument("--height", type=_positive("--height"), default=720)
+    render.add_argument("--look", choices=("liquid", "circles"), default="liquid")
+
+    bench = sub.add_parser("bench", help="benchmark suites")
+    bench.add_argument("suite", nargs="?", choices=("perf", "accuracy", "stress", "all"), default="all")
+    bench.add_argument("--quick", action="store_true")
+    bench.add_argument("--out", default="bench-results")
+    bench.add_argument("--json", action="store_true")
     return parser
 
 
@@ -216,7 +242,27 @@ class _Dump:
             raise BadInput(f"{path}: cannot write the dump: {err.strerror or err}") from None
 
 
-COMMANDS = {"run": _command_run}
+def _command_replay(args) -> int:
+    from game.replay import run_replay_command
+
+    return run_replay_command(args)
+
+
+def _command_app(args) -> int:
+    """play, edit and render live in game.app (the only commands that touch OpenGL)."""
+    from game.app import commands
+
+    return getattr(commands, args.command)(args)
+
+
+def _command_bench(args) -> int:
+    from game.bench import main as bench_main
+
+    return bench_main(args)
+
+
+COMMANDS = {"run": _command_run, "replay": _command_replay, "play": _command_app, "edit": _command_app,
+            "render": _command_app, "bench": _command_bench}
 
 
 def main(argv=None) -> int:

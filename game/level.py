@@ -57,6 +57,7 @@ __all__ = [
     "block_lattice",
     "stream_count",
     "emitter_count",
+    "write_atomic",
     "parse_level",
     "load_level",
     "level_to_dict",
@@ -1290,12 +1291,20 @@ def save_level(
 ) -> None:
     """Write ``level`` to ``path`` atomically (JSON, indent 2, trailing newline).
 
-    A level that would not load back equal is refused and nothing is written. The text goes to a
-    temporary file in the same directory that is synced and then renamed over ``path``, so a
-    reader sees the old file or the new one, never a part; on failure the old file is untouched.
+    A level that would not load back equal is refused and nothing is written; see
+    :func:`write_atomic` for how the old file survives a failed write.
     """
     source = os.fspath(path)
-    data = _level_text(level, source, max_particles).encode("utf-8")
+    write_atomic(source, _level_text(level, source, max_particles).encode("utf-8"))
+
+
+def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
+    """Replace ``path`` with ``data`` so that a reader sees the old file or the new one, never a part.
+
+    The bytes go to a temporary file in the same directory that is synced and then renamed over
+    ``path``; on failure the old file is untouched and a LevelError names the file.
+    """
+    source = os.fspath(path)
     target = os.path.realpath(source)  # write through a symlink rather than replacing it
     directory, name = os.path.split(target)
     temporary = os.path.join(directory, f".{name}.{secrets.token_hex(6)}.tmp")

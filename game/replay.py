@@ -13,12 +13,15 @@ from __future__ import annotations
 import json
 import math
 import os
+import platform
+import sys
 from dataclasses import dataclass, field
 
-from game.level import LevelError
+from game.level import LevelError, level_sha256, load_level, write_atomic
 from game.sim import Input
 
 FORMAT = "splashbox.replay/1"
+GOAL_TOLERANCE = 0.02  # --check: a goal fraction may differ by this much on another machine
 MAX_FILE_BYTES = 64 * 1024 * 1024
 EVENT_TYPES = ("grab", "move", "release")
 TOP_KEYS = ("format", "level", "level_sha256", "dt", "steps", "events", "expect")
@@ -151,3 +154,229 @@ def load_replay(path: str) -> Replay:
     except OSError as err:
         raise ReplayError(source, "", f"cannot read: {err.strerror}") from None
     return parse_replay(data, source)
+
+
+# -- where the level is -----------------------------------------------------------------------
+
+
+def resolve_level(replay: Replay) -> str:
+    """The level file a replay names: absolute, else beside the replay, else from the working folder."""
+    name = replay.level
+    if os.path.isabs(name):
+        return name
+    folder = os.path.dirname(os.path.abspath(replay.path)) if replay.path else os.getcwd()
+    beside = os.path.normpath(os.path.join(folder, name))
+    if os.path.exists(beside) or not os.path.exists(name):
+        return beside
+    return name
+
+
+def platform_tag() -> str:
+    """What a state hash depends on besides the inputs: OS, CPU, Python and the numeric libraries."""
+    import numba
+    import numpy
+
+    return (f"{platform.system()}-{platform.machine()} py{sys.version_info.major}.{sys.version_info.minor} "
+            f"numpy{numpy.__version__} numba{numba.__version__}")
+
+
+# -- recording --------------------------------------------------------------------------------
+
+
+class Recorder:
+    """Collects the inputs pushed into a Simulation (set ``sim.recorder``) and writes the replay.
+
+    The game window, tests and tools record through this one class, so a replay holds exactly the
+    inputs the Simulation took, at the step numbers it took them.
+    """
+
+    def __init__(self, level_path: str, dt: float):
+        self.level_path = os.fspath(level_path)
+        self.level_sha256 = level_sha256(self.level_path)
+        self.dt = float(dt)
+        self.events: list[dict] = []
+
+    @classmethod
+    def attach(cls, sim) -> Recorder:
+        """Start recording ``sim`` (a Simulation loaded from a level file) from its current step."""
+        if not sim.level.path:
+            raise ValueError("only a level loaded from a file can be recorded")
+        recorder = cls(sim.level.path, sim.dt)
+        sim.recorder = recorder
+        return recorder
+
+    def record(self, step: int, event: Input) -> None:
+        entry: dict = {"step": int(step), "type": event.type}
+        if event.point is not None:
+            entry["point"] = [float(event.point[0]), float(event.point[1])]
+        self.events.append(entry)
+
+    def to_dict(self, sim, replay_path: str | None = None) -> dict:
+        """The replay of everything recorded so far, with ``sim``'s current outcome as expected."""
+        level = self.level_path
+        if replay_path is not None:
+            folder = os.path.dirname(os.path.abspath(replay_path))
+            level = os.path.relpath(os.path.abspath(level), folder)
+        return {
+            "format": FORMAT,
+            "level": level.replace(os.sep, "/"),
+            "level_sha256": self.level_sha256,
+            "dt": self.dt,
+            "steps": int(sim.step_count),
+            "events": list(self.events),
+            "expect": expected_outcome(sim),
+        }
+
+    def save(self, sim, path: str) -> str:
+        """Write the replay atomically to ``path`` (folders are made); returns the path."""
+        folder = os.path.dirname(os.path.abspath(path))
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as err:
+            raise ReplayError(path, "", f"cannot make the folder: {err.strerror or err}") from None
+        text = json.dumps(self.to_dict(sim, path), indent=2) + "\n"
+        write_atomic(path, text.encode("utf-8"))
+        return path
+
+
+def expected_outcome(sim) -> dict:
+    return {
+        "state_hash": sim.state_hash(),
+        "won": bool(sim.won),
+        "goals": {g["id"]: g["fraction"] for g in sim.goal_report()},
+        "platform": platform_tag(),
+    }
+
+
+def next_replay_path(level_path: str) -> str:
+    """``levels/replays/<level>-<n>.json`` beside the level, with the first unused n from 1."""
+    folder = os.path.join(os.path.dirname(os.path.abspath(level_path)), "replays")
+    stem = os.path.splitext(os.path.basename(level_path))[0]
+    n = 1
+    while os.path.exists(os.path.join(folder, f"{stem}-{n}.json")):
+        n += 1
+    return os.path.join(folder, f"{stem}-{n}.json")
+
+
+# -- replaying --------------------------------------------------------------------------------
+
+
+@dataclass
+class Outcome:
+    """What replaying gave, and how it compares with what the replay expects."""
+
+    summary: dict
+    level_changed: bool
+    differences: list[str]
+    hash_compared: bool
+
+
+def open_level(replay: Replay):
+    """The replay's level, checked against the recorded digest: (level, changed)."""
+    path = resolve_level(replay)
+    if not os.path.exists(path):
+        raise ReplayError(replay.path or "<replay>", "level", f"the level {replay.level!r} does not exist")
+    level = load_level(path)
+    changed = replay.level_sha256 is not None and level_sha256(path) != replay.level_sha256
+    return level, changed
+
+
+def simulate(replay: Replay, level, on_step=None):
+    """Run ``level`` with the replay's inputs for the replay's steps; returns the Simulation.
+
+    A grab at a point where there is no body is a bad replay (ReplayError naming the event).
+    """
+    from game.sim import Simulation
+
+    sim = Simulation(level, dt=replay.dt)
+    events = replay.events_by_step()
+    index = {}
+    for k, e in enumerate(replay.events):
+        if e.type == "grab":
+            index.setdefault((e.step, e.point), k)
+    for _ in range(replay.steps):
+        for event in events.get(sim.step_count, ()):
+            sim.push_input(event)
+        missed = len(sim.missed_grabs)
+        sim.step()
+        if len(sim.missed_grabs) > missed:
+            step, point = sim.missed_grabs[missed]
+            k = index.get((step, point), 0)
+            raise ReplayError(replay.path or "<replay>", f"events[{k}].point",
+                              f"grab at ({point[0]:g}, {point[1]:g}) on step {step} finds no dynamic body")
+        if on_step is not None:
+            on_step(sim)
+    return sim
+
+
+def compare(replay: Replay, summary: dict) -> tuple[list[str], bool]:
+    """What differs between the outcome and the replay's ``expect``; and whether the hash was compared."""
+    expect = replay.expect
+    out = []
+    if "won" in expect and bool(expect["won"]) != bool(summary["won"]):
+        out.append(f"won: expected {bool(expect['won'])}, got {bool(summary['won'])}")
+    fractions = {g["id"]: g["fraction"] for g in summary["goals"]}
+    for gid, want in (expect.get("goals") or {}).items():
+        got = fractions.get(gid)
+        if got is None:
+            out.append(f"goals.{gid}: the level has no such goal")
+        elif abs(got - float(want)) > GOAL_TOLERANCE:
+            out.append(f"goals.{gid}: expected {float(want):.3f}, got {got:.3f} (tolerance {GOAL_TOLERANCE})")
+    same_platform = expect.get("platform") == platform_tag()
+    compared = same_platform and "state_hash" in expect
+    if compared and expect["state_hash"] != summary["state_hash"]:
+        out.append(f"state_hash: expected {expect['state_hash'][:16]}..., got {summary['state_hash'][:16]}...")
+    return out, compared
+
+
+def replay_outcome(replay: Replay) -> Outcome:
+    level, changed = open_level(replay)
+    sim = simulate(replay, level)
+    summary = sim.summary()
+    differences, compared = compare(replay, summary)
+    return Outcome(summary, changed, differences, compared)
+
+
+def run_replay_command(args) -> int:
+    """``splashbox replay REPLAY [--check] [--json]``: 0 as expected, 3 when the outcome differs."""
+    import time
+
+    replay = load_replay(args.replay)
+    level, changed = open_level(replay)
+    source = replay.path
+    if changed:
+        message = (f"{source}: level_sha256: the level {replay.level} changed since this replay was recorded; "
+                   "its outcome cannot be compared (record it again)")
+        if args.check:
+            raise ReplayError(source, "level_sha256", f"level changed: {resolve_level(replay)} is not the file "
+                              "this replay was recorded on; its outcome cannot be compared (record it again)")
+        print(f"warning: {message}", file=sys.stderr)
+    start = time.perf_counter()
+    sim = simulate(replay, level)
+    wall = time.perf_counter() - start
+    summary = sim.summary()
+    summary["replay"] = source
+    summary["level"] = resolve_level(replay)
+    summary["wall_seconds"] = wall
+    summary["ms_per_step"] = wall * 1000.0 / max(sim.step_count, 1)
+    differences, compared = compare(replay, summary)
+    summary["check"] = {"ok": not differences, "differences": differences, "state_hash_compared": compared,
+                        "level_changed": changed}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{source}: {summary['steps']} steps of {summary['level']}, won: {summary['won']}")
+        for g in summary["goals"]:
+            print(f"  goal {g['id']}: {g['fraction']:.3f} of {g['target']:.3f}")
+        print(f"  state {summary['state_hash']}" + ("" if compared else " (recorded on another platform: "
+                                                      "not compared)"))
+        if differences:
+            for d in differences:
+                print(f"  differs: {d}")
+        elif args.check:
+            print("  as recorded")
+    if args.check and differences:
+        print(f"error: {source}: the outcome differs from the recording: " + "; ".join(differences),
+              file=sys.stderr)
+        return 3
+    return 0

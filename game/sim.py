@@ -248,6 +248,8 @@ class Simulation:
         self.won = False
         self.won_step: int | None = None
         self._inputs: list[Input] = []
+        self.recorder = None  # a game.replay.Recorder: every pushed input is recorded at its step
+        self.missed_grabs: list[tuple[int, tuple[float, float]]] = []  # (step, point) with no body
         self._stream_rows = [0.0 for _ in level.emitters]
         self._blocks_done = False
         self.goal_ids = level.goal_ids()
@@ -275,8 +277,10 @@ class Simulation:
 
     # -- inputs -------------------------------------------------------------------------------
     def push_input(self, event: Input) -> None:
-        """Queue an input; it takes effect at the start of the next step."""
+        """Queue an input; it takes effect at the start of the next step (``step_count``)."""
         self._inputs.append(event)
+        if self.recorder is not None:
+            self.recorder.record(self.step_count, event)
 
     def grab(self, point) -> None:
         self.push_input(Input("grab", (float(point[0]), float(point[1]))))
@@ -290,7 +294,8 @@ class Simulation:
     def _apply_inputs(self) -> None:
         for event in self._inputs:
             if event.type == "grab":
-                self.world.grab(event.point)
+                if not self.world.grab(event.point):
+                    self.missed_grabs.append((self.step_count, event.point))
             elif event.type == "move":
                 self.world.move_grip(event.point, self.dt)
             elif event.type == "release":
