@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     play = sub.add_parser("play", help="open the game window")
     play.add_argument("level", nargs="?")
     play.add_argument("--replay", help="watch a recorded replay")
+    play.add_argument("--frames", type=_positive("--frames"),
+                      help="run this many frames, print the time per frame and quit")
 
     edit = sub.add_parser("edit", help="open the level editor")
     edit.add_argument("level", nargs="?")

@@ -1,0 +1,187 @@
+"""``splashbox play``, ``edit`` and ``render`` (CONTRACT.md section 1): the commands that use OpenGL.
+
+Bad input (a missing or invalid level or replay, an output folder that does not exist) raises
+game.cli.BadInput or game.level.LevelError before any window opens, so it is reported as one
+line with exit code 2. arcade is imported only inside these functions: ``render`` sets
+``ARCADE_HEADLESS=1`` first, so it never needs a display.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+from game.cli import BadInput
+
+WINDOW_SIZE = (1280, 720)
+MIN_WINDOW_SIZE = (480, 320)
+MAX_PICTURE_PX = 8192
+MIN_PICTURE_PX = 16
+
+
+def _has_display() -> bool:
+    if os.environ.get("ARCADE_HEADLESS"):
+        return True
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+def _open_window(title: str):
+    import arcade
+
+    headless = bool(os.environ.get("ARCADE_HEADLESS"))
+    window = arcade.Window(*WINDOW_SIZE, title, resizable=not headless, visible=not headless)
+    if not headless:
+        window.set_minimum_size(*MIN_WINDOW_SIZE)
+    return window
+
+
+def _campaign_and_level(level_arg):
+    from game.app.campaign import campaign_paths, default_levels_folder
+    from game.level import load_level
+
+    campaign = campaign_paths()
+    if level_arg is None:
+        if not campaign:
+            raise BadInput(f"{default_levels_folder()}: no level files (*.json) to play")
+        return campaign, None, None
+    path = Path(level_arg)
+    level = load_level(path)
+    if path.resolve() in [p.resolve() for p in campaign]:
+        path = next(p for p in campaign if p.resolve() == path.resolve())
+    return campaign, path, level
+
+
+def play(args) -> int:
+    """Open the game: the level list, or straight into LEVEL, or watching a replay."""
+    from game.app.campaign import Progress
+
+    replay = None
+    if args.replay and args.level:
+        raise BadInput("play: give a LEVEL or --replay FILE, not both (a replay names its level)")
+    if args.replay:
+        from game.app.campaign import campaign_paths
+        from game.replay import load_replay, open_level, resolve_level
+
+        replay = load_replay(args.replay)
+        level, changed = open_level(replay)
+        path = Path(resolve_level(replay))
+        campaign = campaign_paths()
+        if changed:
+            print(f"warning: {args.replay}: the level changed since this replay was recorded; "
+                  "it may play out differently", file=sys.stderr)
+    else:
+        campaign, path, level = _campaign_and_level(args.level)
+    frames = getattr(args, "frames", None)
+    if not _has_display():
+        print("error: play: no display to open the window on (DISPLAY is not set); "
+              "`splashbox render` draws a level without one", file=sys.stderr)
+        return 1
+
+    from game.sim import warm_up
+
+    warm_up()  # compile (or load) the kernels before the window opens, not in its first frame
+    try:
+        window = _open_window("Splashbox")
+    except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
+        print(f"error: play: cannot open an OpenGL window: {err}", file=sys.stderr)
+        return 1
+
+    from game.app.play_view import PlayView
+    from game.app.select_view import LevelSelectView
+
+    progress = Progress()
+    if path is None:
+        view = LevelSelectView(campaign, progress, window=window)
+    else:
+        view = PlayView(path, level=level, campaign=campaign, progress=progress, replay=replay, window=window)
+    if frames:
+        return _run_frames(window, view, int(frames))
+    import arcade
+
+    arcade.run(view)
+    return 0
+
+
+def _run_frames(window, view, frames: int) -> int:
+    """Run ``frames`` frames as fast as they come, then print where the time went and quit.
+
+    The drawing time includes the wait for the GPU (``ctx.finish``), so it is what the frame costs
+    even with a software renderer.
+    """
+    window.show_view(view)
+    sim_seconds = draw_seconds = 0.0
+    last = time.perf_counter()
+    start = last
+    for _ in range(frames):
+        now = time.perf_counter()
+        delta, last = now - last, now
+        active = window.current_view
+        t0 = time.perf_counter()
+        active.on_update(delta)
+        t1 = time.perf_counter()
+        active.on_draw()
+        window.ctx.finish()
+        t2 = time.perf_counter()
+        window.flip()
+        sim_seconds += t1 - t0
+        draw_seconds += t2 - t1
+    total = time.perf_counter() - start
+    count = getattr(getattr(window.current_view, "sim", None), "particles", None)
+    particles = f", {count.count} particles" if count is not None else ""
+    renderer = window.ctx.info.RENDERER
+    print(f"{frames} frames in {total:.2f} s: {1000 * total / frames:.1f} ms/frame "
+          f"(update {1000 * sim_seconds / frames:.1f} ms, draw {1000 * draw_seconds / frames:.1f} ms){particles}; "
+          f"{renderer}")
+    window.close()
+    return 0
+
+
+def edit(args) -> int:
+    print("error: edit: the level editor is not available yet", file=sys.stderr)
+    return 2
+
+
+def _picture_size(value, name: str) -> int:
+    size = int(round(value))
+    if not MIN_PICTURE_PX <= size <= MAX_PICTURE_PX:
+        raise BadInput(f"{name}: must be from {MIN_PICTURE_PX} to {MAX_PICTURE_PX} pixels, got {value:g}")
+    return size
+
+
+def render(args) -> int:
+    """Run LEVEL headless for ``--seconds`` and write its last frame to ``-o`` as a PNG."""
+    from game.level import load_level, write_atomic
+
+    level = load_level(args.level)
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise BadInput(f"{args.out}: -o: the picture is written as PNG, so its name must end in .png")
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir():
+        raise BadInput(f"{args.out}: -o: no such folder {str(folder)!r}")
+    width = _picture_size(args.width, "--width")
+    height = _picture_size(args.height, "--height")
+
+    from game.sim import Simulation
+
+    sim = Simulation(level)
+    sim.run(args.seconds)
+
+    os.environ["ARCADE_HEADLESS"] = "1"  # before arcade is imported: no display needed
+    try:
+        from game.render.offscreen import ensure_window
+
+        ensure_window()
+    except Exception as err:  # no EGL / OpenGL: pyglet and arcade raise several kinds
+        print(f"error: render: cannot make an offscreen OpenGL context: {err}", file=sys.stderr)
+        return 1
+    from game.render.offscreen import png_bytes, render_image
+
+    image = render_image(sim, (width, height), look=args.look)
+    write_atomic(out, png_bytes(image))
+    print(f"{out}: {width}x{height}, {sim.particles.count} particles at t = {sim.time:.2f} s")
+    return 0
