@@ -24,7 +24,7 @@ from game.app.hud import GOOD, RECORD, TEXT, WARN, Hud, Smoothed
 from game.level import load_level
 from game.render.camera import Camera
 from game.render.scene import BACKGROUND, SceneRenderer
-from game.replay import Player, Recorder, ReplayError, next_replay_path
+from game.replay import Recorder, ReplayError, next_replay_path
 from game.sim import Simulation
 
 STEP_BUDGET_SECONDS = 1.0 / 30.0  # wall time a frame may spend stepping before it drops steps
@@ -66,7 +66,7 @@ class PlayView(arcade.View):
             self.scene.reset(self.sim)
         self.clock = StepClock(self.sim.dt)
         self.clock.speed = self.speed
-        self.player = Player(self.replay) if self.replay is not None else None
+        self.replay_events = self.replay.events_by_step() if self.replay is not None else None
         self.recorder = Recorder.attach(self.sim) if record else None
         self.holding = False
         self.pointer: tuple[float, float] | None = None
@@ -100,27 +100,21 @@ class PlayView(arcade.View):
     def _step(self) -> bool:
         """One simulation step with this step's inputs; False when a watched replay has ended."""
         sim = self.sim
-        if self.player is not None:
-            if self.player.finished(sim):
+        if self.replay is not None:
+            if sim.step_count >= self.replay.steps:
                 self.clock.paused = True
                 self._say(f"replay finished: {'won' if sim.won else 'not won'}", GOOD if sim.won else WARN)
                 return False
-            self.player.before_step(sim)
+            for event in self.replay_events.get(sim.step_count, ()):
+                sim.push_input(event)
         elif self.holding and self.pointer is not None and sim.world.grip is not None:
             sim.move(self.pointer)
         sim.step()
-        if self.player is not None:
-            try:
-                self.player.after_step(sim)
-            except ReplayError as err:
-                self.clock.paused = True
-                self._say(str(err), RECORD)
-                return False
         return True
 
     def _check_end(self, delta_time: float) -> None:
         sim = self.sim
-        if self.ended or self.player is not None:
+        if self.ended or self.replay is not None:
             return
         if sim.won and self.won_for is None:
             self.won_for = 0.0
@@ -176,7 +170,7 @@ class PlayView(arcade.View):
     def _state(self) -> tuple[str, tuple]:
         parts = []
         color = WARN
-        if self.player is not None:
+        if self.replay is not None:
             parts.append("REPLAY")
             color = TEXT
         if self.recorder is not None:
@@ -230,7 +224,7 @@ class PlayView(arcade.View):
             self.back_to_levels()
 
     def _toggle_recording(self) -> None:
-        if self.player is not None:
+        if self.replay is not None:
             self._say("watching a replay: nothing to record", WARN)
         elif self.recorder is not None:
             self.sim.recorder = None
@@ -256,7 +250,7 @@ class PlayView(arcade.View):
         return (min(max(wx, 0.0), w), min(max(wy, 0.0), h))
 
     def on_mouse_press(self, x: int, y: int, button: int, modifiers: int) -> None:
-        if button != arcade.MOUSE_BUTTON_LEFT or self.player is not None:
+        if button != arcade.MOUSE_BUTTON_LEFT or self.replay is not None:
             return
         point = self._world_point(x, y)
         self.sim.grab(point)

@@ -1,0 +1,313 @@
+"""The game's Views, headless: each opens and draws; the mouse drags bodies through the
+Simulation's grab/move/release; the fixed-step clock makes the frame rate irrelevant; the keys,
+recording, results, replays and the play/edit command lines."""
+
+from __future__ import annotations
+
+import json
+import os
+
+os.environ["ARCADE_HEADLESS"] = "1"  # before arcade is imported: no display needed
+
+import arcade  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from conftest import run_cli  # noqa: E402
+
+from game.app.campaign import Progress, campaign_paths  # noqa: E402
+from game.app.clock import StepClock  # noqa: E402
+from game.app.play_view import WIN_LINGER_SECONDS, PlayView  # noqa: E402
+from game.app.result_view import ResultView  # noqa: E402
+from game.app.select_view import ROW_FILL, ROW_SELECTED, LevelSelectView  # noqa: E402
+from game.cli import main  # noqa: E402
+from game.level import load_level  # noqa: E402
+from game.replay import Recorder, load_replay, simulate  # noqa: E402
+from game.sim import Simulation  # noqa: E402
+
+WINDOW = (640, 400)
+CRATE = {"kind": "box", "center": [0.3, 0.06], "size": [0.12, 0.12], "body": "dynamic", "density": 500.0,
+         "id": "crate"}
+POOL = {
+    "name": "Pool",
+    "world": {"size": [1.2, 0.6]},
+    "fluid": {"spacing": 0.04},
+    "duration": 5.0,
+    "emitters": [{"kind": "block", "min": [0.6, 0.0], "max": [1.0, 0.2]}],
+    "colliders": [CRATE],
+    "zones": [{"kind": "goal", "id": "cup", "min": [0.0, 0.3], "max": [0.2, 0.6], "target": 0.5}],
+}
+WON_AT_ONCE = {**POOL, "name": "Already full",
+               "zones": [{"kind": "goal", "id": "all", "min": [0.0, 0.0], "max": [1.2, 0.6], "target": 0.5}]}
+
+
+@pytest.fixture(scope="module")
+def window():
+    win = arcade.Window(*WINDOW, "test", visible=False)
+    yield win
+    win.close()
+
+
+@pytest.fixture
+def progress(tmp_path):
+    return Progress(tmp_path / "data" / "progress.json")
+
+
+def send(window, *event):
+    """Deliver an event the way the window's loop does: queued, then dispatched to the View."""
+    window.dispatch_event(*event)
+    window.dispatch_events()
+
+
+def frames(view, count, dt=1.0 / 60.0):
+    for _ in range(count):
+        send(view.window, "on_update", dt)
+    view.on_draw()
+
+
+def screen(view, world_point):
+    return [int(round(v)) for v in view.camera.world_to_screen(world_point)]
+
+
+def pixel(view, x, y):
+    return np.array(arcade.get_image(x, y, 1, 1).convert("RGB").getpixel((0, 0)))
+
+
+# -- the clock ----------------------------------------------------------------------------
+
+
+def test_the_clock_caps_a_late_frame_and_drops_its_backlog():
+    clock = StepClock(dt=1 / 120)
+    assert clock.advance(1 / 60) == 2 and not clock.behind
+    assert clock.advance(0.2) == clock.max_steps and clock.behind  # 24 steps owed, 8 taken
+    assert clock.advance(1 / 60) == 2 and not clock.behind  # the backlog is gone, not paid back
+    clock.speed = 2.0
+    assert clock.advance(1 / 60) == 4
+
+
+def test_frames_at_30_or_144_hz_give_the_same_state(window, write_level):
+    level = write_level(POOL)
+    results = []
+    for hz in (30, 144):
+        view = PlayView(level, window=window, step_budget=None)
+        window.show_view(view)
+        for _ in range(hz // 2):  # half a second of frames
+            view.on_update(1.0 / hz)
+        results.append((view.sim.step_count, view.sim.state_hash()))
+    assert results[0][0] == 60
+    assert results[0] == results[1]
+
+
+# -- the views open and draw --------------------------------------------------------------
+
+
+def test_the_level_list_shows_the_campaign_and_opens_a_level(window, tmp_path, write_level, progress):
+    first = write_level(POOL, "01-pool.json")
+    write_level(WON_AT_ONCE, "02-full.json")
+    write_level({**POOL, "colliders": [{"kind": "circle", "center": [0.5, 0.5], "radius": -1}]}, "03-broken.json")
+    paths = campaign_paths(tmp_path)
+    assert [p.name for p in paths] == ["01-pool.json", "02-full.json", "03-broken.json"]
+    progress.record(first, won=True, goals=[{"id": "cup", "fraction": 0.6, "target": 0.5}], seconds=6.25)
+    view = LevelSelectView(paths, Progress(progress.path), window=window)
+    window.show_view(view)
+    view.on_draw()
+    assert view.rows[0][2].text == "won in 6.2 s" and view.rows[1][2].text == "not played"
+    assert "colliders[0].radius" in view.entries[2].error
+
+    def row_colour(k):
+        left, right, bottom, top = view.row_rect(k)
+        return pixel(view, int((left + right) / 2), int(bottom) + 3)
+
+    assert np.abs(row_colour(0) - ROW_SELECTED[:3]).sum() < 6
+    assert np.abs(row_colour(1) - ROW_FILL[:3]).sum() < 6
+    send(window, "on_key_press", arcade.key.DOWN, 0)
+    send(window, "on_key_press", arcade.key.DOWN, 0)
+    view.on_draw()
+    assert view.selected == 2 and np.abs(row_colour(2) - ROW_SELECTED[:3]).sum() < 6
+    send(window, "on_key_press", arcade.key.ENTER, 0)  # a broken level does not open
+    assert window.current_view is view and "radius" in view.message.text
+    left, right, bottom, top = view.row_rect(1)
+    send(window, "on_mouse_press", int(left + 20), int(top - 10), arcade.MOUSE_BUTTON_LEFT, 0)
+    assert isinstance(window.current_view, PlayView) and window.current_view.level_path == paths[1]
+    frames(window.current_view, 2)
+
+
+def test_the_play_view_draws_the_water_and_the_hud(window, write_level):
+    view = PlayView(write_level(POOL), window=window)
+    window.show_view(view)
+    frames(view, 3)
+    assert view.sim.step_count > 0
+    water = view.sim.particles.position[: view.sim.particles.count].mean(axis=0)
+    r, g, b = pixel(view, *screen(view, water))
+    assert b > r + 60, (r, g, b)
+    assert "Pool" in view.hud.title.text and "cup" in view.hud.goals.text
+    assert f"{view.sim.particles.count} particles" in view.hud.stats.text
+    r, g, b = pixel(view, 5, WINDOW[1] - 5)  # the HUD band over the top of the window
+    assert max(r, g, b) < 40
+
+
+def test_keys_pause_step_restart_speed_and_look(window, write_level):
+    view = PlayView(write_level(POOL), window=window, step_budget=None)
+    window.show_view(view)
+    press = lambda key: send(window, "on_key_press", key, 0)  # noqa: E731
+    frames(view, 2)
+    assert view.sim.step_count == 4  # two steps of 1/120 s per frame of 1/60 s
+    press(arcade.key.SPACE)
+    frames(view, 3)
+    assert view.sim.step_count == 4 and "PAUSED" in view.hud.state.text
+    press(arcade.key.N)
+    frames(view, 2)
+    assert view.sim.step_count == 5
+    press(arcade.key.SPACE)
+    press(arcade.key.F)
+    frames(view, 1)
+    assert view.sim.step_count == 9 and "x2" in view.hud.state.text
+    press(arcade.key.BACKSPACE)
+    assert view.sim.step_count == 0
+    press(arcade.key.V)
+    frames(view, 1)
+    assert view.look == "circles"
+    water = view.sim.particles.position[: view.sim.particles.count]
+    r, g, b = pixel(view, *screen(view, water[0]))  # a circle is brightest at its centre
+    assert b > r + 40, (r, g, b)
+    press(arcade.key.V)
+    assert view.look == "liquid"
+
+
+# -- the mouse ----------------------------------------------------------------------------
+
+
+def crate_x_after_frames(window, level, drag: bool) -> tuple[float, PlayView]:
+    view = PlayView(level, window=window, step_budget=None)
+    window.show_view(view)
+    frames(view, 2)
+    start = view.sim.world.by_id["crate"].body.position
+    x, y = screen(view, start)
+    held = []
+    if drag:
+        send(window, "on_mouse_press", x, y, arcade.MOUSE_BUTTON_LEFT, 0)
+    for k in range(1, 31):
+        if drag:
+            tx, ty = screen(view, (start.x + 0.01 * k, start.y + 0.05))
+            send(window, "on_mouse_drag", tx, ty, 0, 0, arcade.MOUSE_BUTTON_LEFT, 0)
+        view.on_update(1.0 / 60.0)
+        held.append(view.sim.world.held)
+    if drag:
+        view.on_draw()  # the grip is drawn: the frame must not fail with a body held
+        send(window, "on_mouse_release", tx, ty, arcade.MOUSE_BUTTON_LEFT, 0)
+    frames(view, 2)
+    assert view.sim.world.held is None
+    if drag:
+        assert all(h is not None and h.id == "crate" for h in held)
+    return view.sim.world.by_id["crate"].body.position.x, view
+
+
+def test_dragging_with_the_mouse_moves_the_grabbed_body(window, write_level):
+    level = write_level(POOL)
+    x_free, _ = crate_x_after_frames(window, level, drag=False)
+    x_dragged, view = crate_x_after_frames(window, level, drag=True)
+    # the pointer went 0.3 m to the right; the crate followed most of the way
+    assert x_dragged - x_free > 0.2, (x_free, x_dragged)
+
+
+def test_a_press_on_empty_water_grabs_nothing(window, write_level):
+    view = PlayView(write_level(POOL), window=window)
+    window.show_view(view)
+    x, y = screen(view, (0.9, 0.5))
+    send(window, "on_mouse_press", x, y, arcade.MOUSE_BUTTON_LEFT, 0)
+    frames(view, 2)
+    assert view.sim.world.held is None and view.sim.missed_grabs
+
+
+# -- results, progress, recording and replays ---------------------------------------------
+
+
+def test_a_won_level_records_its_replay_and_best_result_then_shows_the_result(window, write_level, tmp_path,
+                                                                             progress):
+    level = write_level(WON_AT_ONCE, "01-full.json")
+    other = write_level(POOL, "02-pool.json")
+    view = PlayView(level, window=window, campaign=[level, other], progress=progress)
+    window.show_view(view)
+    send(window, "on_key_press", arcade.key.R, 0)
+    assert view.recorder is not None and "REC" in view._state()[0]
+    frames(view, 1)
+    assert view.sim.won and view.saved_replay == str(tmp_path / "replays" / "01-full-1.json")
+    send(window, "on_key_press", arcade.key.SPACE, 0)  # paused, the win still leads on
+    view.on_update(WIN_LINGER_SECONDS + 0.1)
+    result = window.current_view
+    assert isinstance(result, ResultView) and result.won and result.next_path == other
+    result.on_draw()
+    assert result.title.text == "Level complete!"
+    stored = json.loads(progress.path.read_text())["levels"]["01-full"]
+    assert stored["won"] and stored["score"] == 1.0
+    replay = load_replay(view.saved_replay)
+    assert replay.expect["won"] and simulate(replay, load_level(level)).won
+    send(window, "on_key_press", arcade.key.ENTER, 0)
+    assert isinstance(window.current_view, PlayView) and window.current_view.level_path == other
+
+
+def test_running_out_of_time_is_a_loss_and_keeps_the_closest_score(window, write_level, progress):
+    level = write_level({**POOL, "duration": 0.05})
+    view = PlayView(level, window=window, progress=progress)
+    window.show_view(view)
+    frames(view, 4)
+    result = window.current_view
+    assert isinstance(result, ResultView) and not result.won and result.next_path is None
+    result.on_draw()
+    assert result.title.text == "Out of time"
+    best = progress.best(level)
+    assert best["won"] is False and best["score"] == 0.0
+    send(window, "on_key_press", arcade.key.BACKSPACE, 0)  # try again
+    assert isinstance(window.current_view, PlayView) and window.current_view.sim.step_count == 0
+
+
+def test_watching_a_replay_gives_the_headless_outcome_and_ignores_the_mouse(window, write_level, tmp_path):
+    level_path = write_level(POOL)
+    level = load_level(level_path)
+    sim = Simulation(level)
+    recorder = Recorder.attach(sim)
+    start = sim.world.by_id["crate"].body.position
+    sim.grab((start.x, start.y))
+    for k in range(50):
+        sim.step()
+        sim.move((start.x + 0.006 * k, start.y + 0.1))
+    sim.release()
+    sim.run(0.1)
+    replay_path = recorder.save(sim, str(tmp_path / "drag.json"))
+    replay = load_replay(replay_path)
+    expected = simulate(replay, level)
+
+    view = PlayView(level_path, level=level, replay=replay, window=window, step_budget=None)
+    window.show_view(view)
+    x, y = screen(view, (0.9, 0.1))
+    send(window, "on_mouse_press", x, y, arcade.MOUSE_BUTTON_LEFT, 0)
+    for _ in range(40):
+        view.on_update(1.0 / 60.0)
+    view.on_draw()
+    assert view.sim.step_count == replay.steps and view.clock.paused
+    assert "replay finished" in view.message and "REPLAY" in view.hud.state.text
+    assert view.sim.state_hash() == expected.state_hash()
+    assert view.sim.world.by_id["crate"].body.position.x > start.x + 0.15
+
+
+# -- the command line ---------------------------------------------------------------------
+
+
+def test_play_and_edit_bad_input_is_one_line_and_exit_2(tmp_path, write_level, capsys):
+    level = write_level(POOL)
+    cases = [
+        (["play", str(tmp_path / "missing.json")], "missing.json"),
+        (["play", "--replay", str(tmp_path / "missing.json")], "missing.json"),
+        (["play", str(level), "--replay", str(level)], "not both"),
+        (["edit", str(level)], "edit: the level editor is not available yet"),
+    ]
+    for argv, words in cases:
+        assert main(argv) == 2, argv
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], lines
+
+
+def test_play_runs_headless_for_a_few_frames(tmp_path, write_level):
+    level = write_level(POOL)
+    proc = run_cli("play", level, "--frames", "3", env={"ARCADE_HEADLESS": "1", "XDG_DATA_HOME": str(tmp_path)})
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("3 frames in ") and "particles" in proc.stdout
