@@ -120,13 +120,13 @@ def _command_run(args) -> int:
     from game.sim import Simulation, warm_up
 
     level = _load(args)
-    events = None
+    player = None
     dt = args.dt
     if args.replay:
-        from game.replay import load_replay
+        from game.replay import Player, load_replay
 
         replay = load_replay(args.replay)
-        events = replay.events_by_step()
+        player = Player(replay)
         dt = dt or replay.dt  # the inputs are at step numbers of the replay's step
     compile_start = time.perf_counter()
     compiled = warm_up()
@@ -139,10 +139,11 @@ def _command_run(args) -> int:
         recorder.capture()
     start = time.perf_counter()
     for _ in range(steps):
-        if events:
-            for event in events.get(sim.step_count, ()):
-                sim.push_input(event)
+        if player:
+            player.before_step(sim)
         sim.step()
+        if player:
+            player.after_step(sim)
         if recorder:
             recorder.maybe_capture()
     wall = time.perf_counter() - start

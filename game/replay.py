@@ -22,6 +22,7 @@ from game.sim import Input
 
 FORMAT = "splashbox.replay/1"
 GOAL_TOLERANCE = 0.02  # --check: a goal fraction may differ by this much on another machine
+WIN_GRACE_SECONDS = 1.0  # --check: a replay recorded as won may win this much later elsewhere
 MAX_FILE_BYTES = 64 * 1024 * 1024
 EVENT_TYPES = ("grab", "move", "release")
 TOP_KEYS = ("format", "level", "level_sha256", "dt", "steps", "events", "expect")
@@ -234,9 +235,23 @@ class Recorder:
             os.makedirs(folder, exist_ok=True)
         except OSError as err:
             raise ReplayError(path, "", f"cannot make the folder: {err.strerror or err}") from None
-        text = json.dumps(self.to_dict(sim, path), indent=2) + "\n"
-        write_atomic(path, text.encode("utf-8"))
+        write_atomic(path, replay_text(self.to_dict(sim, path)).encode("utf-8"))
         return path
+
+
+def replay_text(data: dict) -> str:
+    """JSON with one event per line: readable, and diffs of a re-recorded replay stay small."""
+    lines = []
+    for key, value in data.items():
+        if key == "events":
+            if value:
+                events = ",\n".join("    " + json.dumps(e) for e in value)
+                lines.append(f'  "events": [\n{events}\n  ]')
+            else:
+                lines.append('  "events": []')
+        else:
+            lines.append(f"  {json.dumps(key)}: {json.dumps(value)}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 def expected_outcome(sim) -> dict:
@@ -281,29 +296,48 @@ def open_level(replay: Replay):
     return level, changed
 
 
-def simulate(replay: Replay, level, on_step=None):
-    """Run ``level`` with the replay's inputs for the replay's steps; returns the Simulation.
+class Player:
+    """Feeds a replay's inputs into a Simulation at their step numbers (headless runs, the window).
 
-    A grab at a point where there is no body is a bad replay (ReplayError naming the event).
+    Call ``before_step(sim)`` before each ``sim.step()`` and ``after_step(sim)`` after it; a grab
+    at a point where there is no body is a bad replay (ReplayError naming the event).
     """
+
+    def __init__(self, replay: Replay):
+        self.replay = replay
+        self.events = replay.events_by_step()
+        self.grab_index = {}
+        for k, e in enumerate(replay.events):
+            if e.type == "grab":
+                self.grab_index.setdefault((e.step, e.point), k)
+        self._missed = 0
+
+    def before_step(self, sim) -> None:
+        for event in self.events.get(sim.step_count, ()):
+            sim.push_input(event)
+        self._missed = len(sim.missed_grabs)
+
+    def after_step(self, sim) -> None:
+        if len(sim.missed_grabs) > self._missed:
+            step, point = sim.missed_grabs[self._missed]
+            k = self.grab_index.get((step, point), 0)
+            raise ReplayError(self.replay.path or "<replay>", f"events[{k}].point",
+                              f"grab at ({point[0]:g}, {point[1]:g}) on step {step} finds no dynamic body")
+
+    def finished(self, sim) -> bool:
+        return sim.step_count >= self.replay.steps
+
+
+def simulate(replay: Replay, level, on_step=None):
+    """Run ``level`` with the replay's inputs for the replay's steps; returns the Simulation."""
     from game.sim import Simulation
 
     sim = Simulation(level, dt=replay.dt)
-    events = replay.events_by_step()
-    index = {}
-    for k, e in enumerate(replay.events):
-        if e.type == "grab":
-            index.setdefault((e.step, e.point), k)
-    for _ in range(replay.steps):
-        for event in events.get(sim.step_count, ()):
-            sim.push_input(event)
-        missed = len(sim.missed_grabs)
+    player = Player(replay)
+    while not player.finished(sim):
+        player.before_step(sim)
         sim.step()
-        if len(sim.missed_grabs) > missed:
-            step, point = sim.missed_grabs[missed]
-            k = index.get((step, point), 0)
-            raise ReplayError(replay.path or "<replay>", f"events[{k}].point",
-                              f"grab at ({point[0]:g}, {point[1]:g}) on step {step} finds no dynamic body")
+        player.after_step(sim)
         if on_step is not None:
             on_step(sim)
     return sim
@@ -329,10 +363,25 @@ def compare(replay: Replay, summary: dict) -> tuple[list[str], bool]:
     return out, compared
 
 
-def replay_outcome(replay: Replay) -> Outcome:
-    level, changed = open_level(replay)
+def outcome_summary(replay: Replay, level) -> dict:
+    """The summary after the replay's steps. A replay recorded as won that has not won yet runs on,
+    without inputs, for up to WIN_GRACE_SECONDS: a last-bit difference on another machine may move
+    the winning step by a few steps, which is not a different outcome."""
     sim = simulate(replay, level)
     summary = sim.summary()
+    if replay.expect.get("won") and not sim.won:
+        for _ in range(int(round(WIN_GRACE_SECONDS / sim.dt))):
+            sim.step()
+            if sim.won:
+                summary["won"] = True
+                summary["won_step"] = sim.won_step
+                break
+    return summary
+
+
+def replay_outcome(replay: Replay) -> Outcome:
+    level, changed = open_level(replay)
+    summary = outcome_summary(replay, level)
     differences, compared = compare(replay, summary)
     return Outcome(summary, changed, differences, compared)
 
@@ -352,13 +401,14 @@ def run_replay_command(args) -> int:
                               "this replay was recorded on; its outcome cannot be compared (record it again)")
         print(f"warning: {message}", file=sys.stderr)
     start = time.perf_counter()
-    sim = simulate(replay, level)
+    summary = outcome_summary(replay, level)
     wall = time.perf_counter() - start
-    summary = sim.summary()
     summary["replay"] = source
-    summary["level"] = resolve_level(replay)
+    level_path = resolve_level(replay)
+    inside = os.path.abspath(level_path).startswith(os.getcwd() + os.sep)
+    summary["level"] = os.path.relpath(level_path) if inside else level_path
     summary["wall_seconds"] = wall
-    summary["ms_per_step"] = wall * 1000.0 / max(sim.step_count, 1)
+    summary["ms_per_step"] = wall * 1000.0 / max(summary["steps"], 1)
     differences, compared = compare(replay, summary)
     summary["check"] = {"ok": not differences, "differences": differences, "state_hash_compared": compared,
                         "level_changed": changed}

@@ -367,6 +367,8 @@ class Simulation:
             if self.has_bodies:
                 self._step_bodies(self.time + k * sub_dt, sub_dt)
             self._fluid_substep(sub_dt)
+        if self.has_bodies:
+            self.world.settle_grip()
         self._zones()
         self.step_count += 1
         self.time = self.step_count * dt

@@ -131,8 +131,10 @@ class World:
             self.space.add(shape)
         self.by_id = {b.id: b for b in self.bodies}
         self.mouse = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.space.add(self.mouse)  # in the space, so its velocity carries it through the substeps
         self.grip: pymunk.PivotJoint | None = None
         self.held: Body | None = None
+        self.grip_target: tuple[float, float] | None = None
         self.time = 0.0
 
     # -- construction ---------------------------------------------------------------------
@@ -219,6 +221,7 @@ class World:
             return False
         self.mouse.position = tuple(point)
         self.mouse.velocity = (0.0, 0.0)
+        self.grip_target = None
         joint = pymunk.PivotJoint(self.mouse, body, (0.0, 0.0), body.world_to_local(tuple(point)))
         joint.max_force = GRIP_FORCE_PER_KG * body.mass
         joint.error_bias = (1.0 - 0.15) ** 60.0
@@ -228,15 +231,25 @@ class World:
         return True
 
     def move_grip(self, point: tuple[float, float], dt: float) -> None:
-        """Move the grip toward ``point`` over the next step."""
+        """Move the grip toward ``point`` over the next step (the space's substeps carry it there)."""
         if self.grip is None:
             return
         old = self.mouse.position
+        self.grip_target = (float(point[0]), float(point[1]))
         self.mouse.velocity = ((point[0] - old.x) / dt, (point[1] - old.y) / dt)
-        self.mouse.position = tuple(point)
+
+    def settle_grip(self) -> None:
+        """End of a step: the grip stands at its target until the next move."""
+        if self.grip is None:
+            return
+        if self.grip_target is not None:
+            self.mouse.position = self.grip_target
+            self.grip_target = None
+        self.mouse.velocity = (0.0, 0.0)
 
     def release(self) -> None:
         if self.grip is not None:
             self.space.remove(self.grip)
         self.grip = None
         self.held = None
+        self.grip_target = None
