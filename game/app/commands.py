@@ -19,6 +19,7 @@ WINDOW_SIZE = (1280, 720)
 MIN_WINDOW_SIZE = (480, 320)
 MAX_PICTURE_PX = 8192
 MIN_PICTURE_PX = 16
+FRAME_SECONDS = 1.0 / 60.0  # game time of one --frames frame
 
 
 def _has_display() -> bool:
@@ -107,21 +108,22 @@ def play(args) -> int:
 
 
 def _run_frames(window, view, frames: int) -> int:
-    """Run ``frames`` frames as fast as they come, then print where the time went and quit.
+    """Run ``frames`` frames of 1/60 s of game time each, as fast as they can be computed, then
+    print where the time went and quit: a benchmark of the real game loop.
 
-    The drawing time includes the wait for the GPU (``ctx.finish``), so it is what the frame costs
+    Every frame takes all its steps (no time budget), so "update" is the simulation's cost of
+    1/60 s; "draw" includes the wait for the GPU (``ctx.finish``), so it is what drawing costs
     even with a software renderer.
     """
     window.show_view(view)
+    if hasattr(view, "step_budget"):
+        view.step_budget = None
     sim_seconds = draw_seconds = 0.0
-    last = time.perf_counter()
-    start = last
+    start = time.perf_counter()
     for _ in range(frames):
-        now = time.perf_counter()
-        delta, last = now - last, now
         active = window.current_view
         t0 = time.perf_counter()
-        active.on_update(delta)
+        active.on_update(FRAME_SECONDS)
         t1 = time.perf_counter()
         active.on_draw()
         window.ctx.finish()
@@ -134,8 +136,8 @@ def _run_frames(window, view, frames: int) -> int:
     particles = f", {count.count} particles" if count is not None else ""
     renderer = window.ctx.info.RENDERER
     print(f"{frames} frames in {total:.2f} s: {1000 * total / frames:.1f} ms/frame "
-          f"(update {1000 * sim_seconds / frames:.1f} ms, draw {1000 * draw_seconds / frames:.1f} ms){particles}; "
-          f"{renderer}")
+          f"(simulation {1000 * sim_seconds / frames:.1f} ms, drawing {1000 * draw_seconds / frames:.1f} ms)"
+          f"{particles}; {renderer}")
     window.close()
     return 0
 

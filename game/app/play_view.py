@@ -23,7 +23,7 @@ from game.app.clock import StepClock
 from game.app.hud import GOOD, RECORD, TEXT, WARN, Hud, Smoothed
 from game.level import load_level
 from game.render.camera import Camera
-from game.render.scene import BACKGROUND, SceneRenderer
+from game.render.scene import SceneRenderer
 from game.replay import Recorder, ReplayError, next_replay_path
 from game.sim import Simulation
 
@@ -157,7 +157,6 @@ class PlayView(arcade.View):
 
     # -- drawing --------------------------------------------------------------------------
     def on_draw(self) -> None:
-        self.clear(color=BACKGROUND)
         camera = self.camera
         fb_width = self.window.get_framebuffer_size()[0]
         pixel_ratio = fb_width / max(self.window.width, 1)

@@ -11,7 +11,7 @@ import arcade
 from game.app.campaign import describe_best
 from game.app.hud import DIM, FONT, GOOD, TEXT, WARN
 from game.level import LevelError
-from game.render.scene import BACKGROUND, percent
+from game.render.scene import percent
 
 SHADE = (10, 11, 14, 200)
 BAR_BACK = (60, 64, 70, 255)
@@ -57,7 +57,6 @@ class ResultView(arcade.View):
         return None
 
     def on_draw(self) -> None:
-        self.clear(color=BACKGROUND)
         play = self.play
         play.scene.draw(play.camera, look=play.look)
         self.window.default_camera.use()

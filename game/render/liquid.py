@@ -6,7 +6,7 @@ does the packing, no per-particle Python). Then, for the ``liquid`` look:
 1. splat: each particle is a point sprite with a gaussian falloff, ``w = exp(-4 r^2)`` for
    ``r`` in [0, 1] of the splat radius, added (blend ONE, ONE) into a half-float offscreen field:
    ``R += w`` (how much fluid covers the pixel), ``G += w * speed``;
-2. surface: a fullscreen pass reads the field and keeps the pixels where the coverage exceeds a
+2. surface: a pass over the particles' bounding box reads the field and keeps the pixels where the coverage exceeds a
    threshold (a metaball iso-surface), anti-aliased over one pixel with ``fwidth``; the colour runs
    from the preset's surface colour to its deep colour with the coverage (thin films are light,
    the bulk is deep) and toward its foam colour with the mean speed ``G / R``.
@@ -26,6 +26,8 @@ from pyglet.gl import GL_PROGRAM_POINT_SIZE
 SPLAT_RADIUS = 1.6  # splat radius, in particle spacings: neighbours overlap into one surface
 THRESHOLD = 0.45  # coverage of the surface; an isolated particle peaks at 1
 CIRCLE_RADIUS = 0.7  # thesis look: disc radius in spacings
+FIELD_SCALE = 0.5  # the field's resolution relative to the target: a quarter of the splat work, and
+# its bilinear filtering keeps the surface smooth at full resolution
 MIN_POINT_PX = 3.0
 FLOATS_PER_PARTICLE = 3  # x, y, speed
 
@@ -153,17 +155,21 @@ class LiquidRenderer:
     """Draws particle arrays as a liquid (or as fading circles) into the active framebuffer.
 
     ``ctx`` is the window's ``arcade.gl`` context. The renderer keeps one vertex buffer (grown
-    by doubling) and one offscreen field texture the size of the target (remade on resize).
+    by doubling) and one offscreen field texture, ``field_scale`` times the size of the target
+    (remade on resize).
     """
 
-    def __init__(self, ctx, capacity: int = 4096):
+    def __init__(self, ctx, capacity: int = 4096, field_scale: float = FIELD_SCALE):
         self.ctx = ctx
+        self.field_scale = field_scale
         self.splat_program = ctx.program(vertex_shader=SPLAT_VERTEX, fragment_shader=SPLAT_FRAGMENT)
         self.circle_program = ctx.program(vertex_shader=SPLAT_VERTEX, fragment_shader=CIRCLE_FRAGMENT)
         self.surface_program = ctx.program(vertex_shader=SURFACE_VERTEX, fragment_shader=SURFACE_FRAGMENT)
-        triangle = np.array([-1.0, -1.0, 3.0, -1.0, -1.0, 3.0], dtype=np.float32)
-        self.fullscreen = ctx.geometry(
-            [BufferDescription(ctx.buffer(data=triangle), "2f", ["in_vert"])], mode=ctx.TRIANGLES)
+        # the surface pass covers the particles' bounding box only, not the whole window
+        self.cover_buffer = ctx.buffer(reserve=4 * 2 * 4, usage="stream")
+        self.cover = ctx.geometry([BufferDescription(self.cover_buffer, "2f", ["in_vert"])],
+                                  mode=ctx.TRIANGLE_STRIP)
+        self.bounds = None  # (x0, y0, x1, y1) of this frame's particles, world m
         self.max_point_size = float(ctx.info.POINT_SIZE_RANGE[1])
         self.capacity = 0
         self.buffer = None
@@ -192,6 +198,9 @@ class LiquidRenderer:
         if n:
             rows = pack_particles(position, velocity, self._staging)
             self.buffer.write(rows)
+            lo = rows[:, 0:2].min(axis=0)
+            hi = rows[:, 0:2].max(axis=0)
+            self.bounds = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
     def _field_for(self, size: tuple[int, int]):
         if self.field is None or self.field_size != size:
@@ -226,11 +235,12 @@ class LiquidRenderer:
             self.geometry.render(program, mode=ctx.POINTS, vertices=self.count)
             return
 
-        field = self._field_for((int(viewport[2]), int(viewport[3])))
+        size = (max(1, round(viewport[2] * self.field_scale)), max(1, round(viewport[3] * self.field_scale)))
+        field = self._field_for(size)
         field.use()
         field.clear(color=(0.0, 0.0, 0.0, 0.0))
         program = self.splat_program
-        self._set_transform(program, scale, offset, 2.0 * SPLAT_RADIUS * spacing * px_per_m)
+        self._set_transform(program, scale, offset, 2.0 * SPLAT_RADIUS * spacing * px_per_m * size[0] / viewport[2])
         ctx.enable(ctx.BLEND, GL_PROGRAM_POINT_SIZE)
         ctx.blend_func = ctx.BLEND_ADDITIVE
         self.geometry.render(program, mode=ctx.POINTS, vertices=self.count)
@@ -248,7 +258,14 @@ class LiquidRenderer:
         surface["u_opacity"] = palette.opacity
         field.color_attachments[0].use(0)
         surface["u_field"] = 0
-        self.fullscreen.render(surface)
+        # the field is zero farther than a splat radius from every particle
+        reach = max(SPLAT_RADIUS * spacing, MIN_POINT_PX / (self.field_scale * px_per_m))
+        x0, y0, x1, y1 = self.bounds
+        corners = np.array([[x0 - reach, y0 - reach], [x1 + reach, y0 - reach],
+                            [x0 - reach, y1 + reach], [x1 + reach, y1 + reach]])
+        clip = np.clip(corners * np.array(scale) + np.array(offset), -1.0, 1.0).astype(np.float32)
+        self.cover_buffer.write(clip)
+        self.cover.render(surface)
 
     def _set_transform(self, program, scale, offset, diameter: float) -> None:
         program["u_scale"] = scale

@@ -13,7 +13,7 @@ import arcade
 from PIL import Image
 
 from game.render.camera import MARGIN_PX, Camera
-from game.render.scene import BACKGROUND, SceneRenderer
+from game.render.scene import SceneRenderer
 
 
 def ensure_window() -> arcade.Window:
@@ -31,8 +31,6 @@ def render_image(sim, size: tuple[int, int], look: str = "liquid", labels: bool 
     width, height = size
     target = ctx.framebuffer(color_attachments=[ctx.texture((width, height), components=4)])
     try:
-        target.use()
-        target.clear(color=BACKGROUND)
         camera = Camera(sim.level.world.size, (width, height), top=MARGIN_PX)
         scene = SceneRenderer(ctx, sim)
         scene.draw(camera, look=look, render_target=target)

@@ -32,6 +32,7 @@ GOAL_MET = (140, 235, 150, 150)
 DRAIN_EDGE = (200, 70, 60, 255)
 DRAIN_FILL = (170, 50, 40, 70)
 GRIP = (255, 240, 200, 255)
+LABEL_BACK = (14, 15, 18, 190)
 LABEL_FONT = ("DejaVu Sans", "Arial", "calibri")
 EDGE_PX = 1.5  # outline width in window pixels
 MIN_WALL_PX = 2.0  # a zero-radius segment is drawn this thick
@@ -85,12 +86,21 @@ class SceneRenderer:
 
     # -- passes ---------------------------------------------------------------------------
     def draw(self, camera: Camera, look: str = "liquid", pixel_ratio: float = 1.0, render_target=None) -> None:
-        """The whole frame but the HUD: world, zones, colliders, bodies, liquid, the grip."""
+        """The whole frame but the HUD: world, zones, colliders, bodies, liquid, the grip.
+
+        The target is cleared first (to the world's colour; only the margins around the world are
+        then filled again: a software renderer pays for every full-window fill).
+        """
         view = arcade_camera(camera, pixel_ratio, render_target)
         view.use()
+        self.ctx.active_framebuffer.clear(color=WORLD)
         px = 1.0 / camera.scale  # one window pixel in metres
         w, h = self.sim.level.world.size
-        arcade.draw_lrbt_rectangle_filled(0.0, w, 0.0, h, WORLD)
+        left, right, bottom, top = camera.visible_world()
+        for x0, x1, y0, y1 in ((left, 0.0, bottom, top), (w, right, bottom, top), (0.0, w, bottom, 0.0),
+                               (0.0, w, h, top)):
+            if x1 > x0 and y1 > y0:
+                arcade.draw_lrbt_rectangle_filled(x0, x1, y0, y1, BACKGROUND)
         self._draw_zones(px)
         self._static_list(camera.scale).draw()
         self._draw_bodies(px, fill=True)
@@ -188,6 +198,9 @@ class SceneRenderer:
             if label.text != text:
                 label.text = text
             x, y = camera.world_to_screen((zone.min[0], zone.max[1]))
-            label.position = (x + 4, y + 3)
+            label.position = (x + 6, y + 4)
             label.color = GOAL_MET if goal["met"] else GOAL_EDGE
+            # a dark backing keeps the label readable over water
+            arcade.draw_lrbt_rectangle_filled(x + 2, x + 10 + label.content_width, y + 1,
+                                              y + 6 + label.content_height, LABEL_BACK)
             label.draw()
