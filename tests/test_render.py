@@ -122,13 +122,13 @@ def test_packing_puts_each_particles_speed_beside_its_position():
     assert np.allclose(rows, [[0.5, 0.25, 5.0], [1.0, 2.0, 0.0]])
 
 
-@pytest.mark.parametrize("look", ["liquid", "circles"])
-def test_water_is_drawn_where_the_particles_are_and_nowhere_else(window, look):
+@pytest.mark.parametrize("look, size", [("liquid", SIZE), ("circles", SIZE), ("liquid", (180, 420))])
+def test_water_is_drawn_where_the_particles_are_and_nowhere_else(window, look, size):
     sim = Simulation(tank())
     sim.step()
-    image = render_image(sim, SIZE, look=look, labels=False)
+    image = render_image(sim, size, look=look, labels=False)
     rgb = pixels(image)
-    cam = Camera((1.2, 0.6), SIZE, top=MARGIN_PX)
+    cam = Camera((1.2, 0.6), size, top=MARGIN_PX)
     px = particle_pixels(sim, cam)
     wet = watery(rgb)
     at_particles = wet[px[:, 1].astype(int), px[:, 0].astype(int)]
@@ -142,8 +142,11 @@ def test_water_is_drawn_where_the_particles_are_and_nowhere_else(window, look):
     if look == "liquid":
         inside = distance < 0.75 * spacing_px
         assert wet[inside].mean() > 0.99
-    # away from the water, the world's own colour
-    dry = rgb[far & ~wet]
+    # away from the water, inside the world, the world's own colour
+    left, bottom, width, height = cam.world_rect()
+    ys, xs = np.mgrid[0 : rgb.shape[0], 0 : rgb.shape[1]]
+    in_world = (xs > left + 2) & (xs < left + width - 2) & (ys > bottom + 2) & (ys < bottom + height - 2)
+    dry = rgb[far & ~wet & in_world]
     assert np.median(np.abs(dry - np.array(WORLD[:3])).sum(axis=1)) < 20
 
 
@@ -182,6 +185,35 @@ def test_a_body_is_drawn_at_its_pymunk_position(window):
     sim.world.bodies[0].body.position = (0.75, 0.45)
     assert body_colour_at((0.75, 0.45))
     assert not body_colour_at((0.9 + 0.05, 0.4))  # the old place is empty now
+
+
+def test_a_goal_zone_fills_up_with_its_share_of_the_target_and_a_drain_is_red(window):
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [1.2, 0.6]},
+        "fluid": {"spacing": SPACING},
+        # two equal blocks, one in the goal: the goal holds half the water, its target is all of it
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [0.4, 0.08]},
+                     {"kind": "block", "min": [0.6, 0.0], "max": [1.0, 0.08]}],
+        "zones": [{"kind": "goal", "id": "left", "min": [0.0, 0.0], "max": [0.4, 0.6], "target": 1.0},
+                  {"kind": "drain", "min": [1.1, 0.4], "max": [1.2, 0.6]}],
+    })
+    sim = Simulation(level)
+    sim.step()
+    share = sim.goal_report()[0]["fraction"]
+    assert 0.45 < share < 0.55
+    rgb = pixels(render_image(sim, SIZE, labels=False))
+    cam = Camera((1.2, 0.6), SIZE, top=MARGIN_PX)
+
+    def at(point):
+        x, y = cam.world_to_screen(point)
+        return rgb[int(y), int(x)]
+
+    below, above = at((0.2, 0.6 * share - 0.08)), at((0.2, 0.6 * share + 0.08))
+    assert below[1] > above[1] + 30, (below, above)  # filled up to its share, greener below the line
+    assert above[1] > WORLD[1] + 10  # the empty part of a goal is still tinted
+    drain = at((1.15, 0.5))
+    assert drain[0] > drain[1] + 30 and drain[0] > WORLD[0] + 20, drain
 
 
 # -- the render command -------------------------------------------------------------------

@@ -79,6 +79,11 @@ class PlayView(arcade.View):
     def camera(self) -> Camera:
         return Camera(self.level.world.size, self.window.get_size())
 
+    @property
+    def pixel_ratio(self) -> float:
+        """Framebuffer pixels per window unit (2 on a high-density display)."""
+        return self.window.get_framebuffer_size()[0] / max(self.window.width, 1)
+
     def on_update(self, delta_time: float) -> None:
         if delta_time > 0:
             self.fps.add(1.0 / delta_time)
@@ -158,9 +163,7 @@ class PlayView(arcade.View):
     # -- drawing --------------------------------------------------------------------------
     def on_draw(self) -> None:
         camera = self.camera
-        fb_width = self.window.get_framebuffer_size()[0]
-        pixel_ratio = fb_width / max(self.window.width, 1)
-        self.scene.draw(camera, look=self.look, pixel_ratio=pixel_ratio)
+        self.scene.draw(camera, look=self.look, pixel_ratio=self.pixel_ratio)
         self.window.default_camera.use()
         self.scene.draw_labels(camera)
         self._update_hud()

@@ -58,7 +58,7 @@ class ResultView(arcade.View):
 
     def on_draw(self) -> None:
         play = self.play
-        play.scene.draw(play.camera, look=play.look)
+        play.scene.draw(play.camera, look=play.look, pixel_ratio=play.pixel_ratio)
         self.window.default_camera.use()
         w, h = self.window.width, self.window.height
         arcade.draw_lrbt_rectangle_filled(0, w, 0, h, SHADE)

@@ -271,3 +271,15 @@ class LiquidRenderer:
         program["u_scale"] = scale
         program["u_offset"] = offset
         program["u_point_size"] = float(min(max(diameter, MIN_POINT_PX), self.max_point_size))
+
+
+_SHARED: dict = {}  # context -> LiquidRenderer; one entry per window the process opens
+
+
+def shared_liquid_renderer(ctx) -> LiquidRenderer:
+    """One LiquidRenderer per OpenGL context: its shaders and buffers are made once, however many
+    levels are opened in the window."""
+    renderer = _SHARED.get(ctx)
+    if renderer is None:
+        renderer = _SHARED[ctx] = LiquidRenderer(ctx)
+    return renderer

@@ -13,7 +13,7 @@ import pymunk
 from arcade.shape_list import ShapeElementList, create_triangles_filled_with_colors
 
 from game.render.camera import Camera
-from game.render.liquid import LiquidRenderer, palette_for
+from game.render.liquid import palette_for, shared_liquid_renderer
 from game.render.shapes import fan_triangles, outline_triangles, shape_outline
 
 BACKGROUND = (20, 22, 26, 255)  # the window outside the world
@@ -70,7 +70,7 @@ class SceneRenderer:
 
     def __init__(self, ctx, sim):
         self.ctx = ctx
-        self.liquid = LiquidRenderer(ctx, capacity=max(1024, sim.particles.capacity))
+        self.liquid = shared_liquid_renderer(ctx)
         self.reset(sim)
 
     def reset(self, sim) -> None:
