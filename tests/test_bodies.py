@@ -52,10 +52,14 @@ def test_a_box_floats_with_the_submerged_share_archimedes_gives(density):
     assert s["escaped"] == 0 and s["nan"] == 0
 
 
-def test_a_box_denser_than_water_sinks_to_the_floor():
-    sim = pool_with_box(2000.0, seconds=3.0)
+@pytest.mark.parametrize("density", [2000.0, 8000.0])
+def test_a_box_denser_than_water_sinks_to_the_floor_without_trapping_water(density):
+    sim = pool_with_box(density, seconds=3.0)
     body = sim.world.bodies[0].body
     assert body.position.y < 0.13  # resting on the floor (half its height is 0.12)
+    # the water squeezed between the box and the floor left the gap sideways
+    s = sim.summary()
+    assert s["escaped"] == 0 and s["nan"] == 0
 
 
 def test_a_kinematic_paddle_keeps_the_water_out_of_itself():

@@ -27,6 +27,7 @@ from game.physics.colliders import CIRCLE, SEGMENT
 
 NO_HIT = 2.0
 SWEEP_PASSES = 3
+PUSH_PASSES = 4  # push-out iterations for a particle that ends inside a collider
 
 
 @nb.njit(cache=True, inline="always")
@@ -312,6 +313,49 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
     return best_d, best_nx, best_ny, best_k
 
 
+@nb.njit(cache=True)
+def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
+    """Distance from the shape frame's origin to the farthest point of shape k."""
+    if kind[k] == CIRCLE:
+        return math.sqrt(a[k, 0] ** 2 + a[k, 1] ** 2) + radius[k]
+    if kind[k] == SEGMENT:
+        return max(math.sqrt(a[k, 0] ** 2 + a[k, 1] ** 2), math.sqrt(b[k, 0] ** 2 + b[k, 1] ** 2)) + radius[k]
+    far = 0.0
+    for m in range(vertex_start[k], vertex_start[k] + vertex_count[k]):
+        far = max(far, math.sqrt(vertices[m, 0] ** 2 + vertices[m, 1] ** 2))
+    return far + radius[k]
+
+
+@nb.njit(cache=True)
+def slide_out(px, py, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count, body, body_current):
+    """Move p (world) out of moving shape k along the shape's surface, away from the body's centre.
+
+    For a particle squeezed between a body and a surface facing it (a crate resting on the floor),
+    where pushing out of either one pushes it into the other: it leaves the gap sideways.
+    """
+    q = body[k]
+    bx = body_current[q, 0]
+    by = body_current[q, 1]
+    angle = body_current[q, 2]
+    lx, ly = to_local(px, py, bx, by, angle)
+    _, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count)
+    tx = -ny
+    ty = nx
+    if tx * lx + ty * ly < 0.0:
+        tx = -tx
+        ty = -ty
+    reach = shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count) + grow
+    reach += math.sqrt(lx * lx + ly * ly) + 2.0 * grow
+    fx = lx + reach * tx
+    fy = ly + reach * ty
+    t, _, _ = ray_shape(k, fx, fy, lx, ly, grow, kind, radius, a, b, vertices, vertex_start, vertex_count)
+    if t > 1.0:
+        return px, py
+    ox = fx + t * (lx - fx) + skin * tx
+    oy = fy + t * (ly - fy) + skin * ty
+    return to_world(ox, oy, bx, by, angle)
+
+
 @nb.njit(parallel=True, cache=True)
 def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, body, friction, elasticity,
@@ -359,8 +403,12 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
                 ex = sx
                 ey = sy
         # a particle that starts or ends inside a collider (spawned there, or squeezed by a
-        # body) is pushed out along the nearest surface normal
-        for _ in range(2):
+        # body) is pushed out along the nearest surface normal; one squeezed between a body and
+        # a surface facing it slides out of the body along its face
+        first_k = -1
+        first_nx = 0.0
+        first_ny = 0.0
+        for it in range(PUSH_PASSES):
             d, nx, ny, k = deepest_overlap(
                 ex, ey, particle_radius, kind, radius, a, b, vertices, vertex_start, vertex_count, body,
                 cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
@@ -369,6 +417,17 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
                 break
             if body[k] >= 0 and touched < 0:
                 touched = body[k]
+            if first_k >= 0 and k != first_k and nx * first_nx + ny * first_ny < -0.3:
+                squeezer = k if body[k] >= 0 else first_k
+                if body[squeezer] >= 0:
+                    ex, ey = slide_out(ex, ey, squeezer, particle_radius, skin, kind, radius, a, b, vertices,
+                                       vertex_start, vertex_count, body, body_current)
+                    first_k = -1
+                    continue
+            if first_k < 0:
+                first_k = k
+                first_nx = nx
+                first_ny = ny
             lift = particle_radius - d + skin
             ex += lift * nx
             ey += lift * ny
