@@ -292,15 +292,21 @@ def test_watching_a_replay_gives_the_headless_outcome_and_ignores_the_mouse(wind
 # -- the command line ---------------------------------------------------------------------
 
 
-def test_play_and_edit_bad_input_is_one_line_and_exit_2(tmp_path, write_level, capsys):
+def test_play_and_edit_bad_input_is_one_line_and_exit_2(tmp_path, write_level, capsys, monkeypatch):
     level = write_level(POOL)
     cases = [
-        (["play", str(tmp_path / "missing.json")], "missing.json"),
-        (["play", "--replay", str(tmp_path / "missing.json")], "missing.json"),
-        (["play", str(level), "--replay", str(level)], "not both"),
-        (["edit", str(level)], "edit: the level editor is not available yet"),
+        (["play", str(tmp_path / "missing.json")], "missing.json", None),
+        (["play", "--replay", str(tmp_path / "missing.json")], "missing.json", None),
+        (["play", str(level), "--replay", str(level)], "not both", None),
+        (["play", str(level), "--frames", "0"], "--frames", None),
+        (["play", str(level)], "SPLASHBOX_MSAA", "lots"),
+        (["edit", str(level)], "edit: the level editor is not available yet", None),
     ]
-    for argv, words in cases:
+    for argv, words, msaa in cases:
+        if msaa is None:
+            monkeypatch.delenv("SPLASHBOX_MSAA", raising=False)
+        else:
+            monkeypatch.setenv("SPLASHBOX_MSAA", msaa)
         assert main(argv) == 2, argv
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], lines

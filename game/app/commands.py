@@ -20,6 +20,7 @@ MIN_WINDOW_SIZE = (480, 320)
 MAX_PICTURE_PX = 8192
 MIN_PICTURE_PX = 16
 FRAME_SECONDS = 1.0 / 60.0  # game time of one --frames frame
+DEFAULT_MSAA = 4
 
 
 def _has_display() -> bool:
@@ -30,11 +31,25 @@ def _has_display() -> bool:
     return True
 
 
-def _open_window(title: str):
+def _msaa_samples() -> int:
+    """Multisampling of the window: ``SPLASHBOX_MSAA`` (default 4; 0 turns it off, which halves
+    the drawing time of a software renderer such as llvmpipe)."""
+    text = os.environ.get("SPLASHBOX_MSAA", str(DEFAULT_MSAA))
+    try:
+        samples = int(text)
+    except ValueError:
+        raise BadInput(f"SPLASHBOX_MSAA: must be a whole number of samples (0, 2, 4, 8), got {text!r}") from None
+    if samples < 0 or samples > 16:
+        raise BadInput(f"SPLASHBOX_MSAA: must be from 0 to 16 samples, got {samples}")
+    return samples
+
+
+def _open_window(title: str, samples: int):
     import arcade
 
     headless = bool(os.environ.get("ARCADE_HEADLESS"))
-    window = arcade.Window(*WINDOW_SIZE, title, resizable=not headless, visible=not headless)
+    window = arcade.Window(*WINDOW_SIZE, title, resizable=not headless, visible=not headless,
+                           antialiasing=samples > 0, samples=max(samples, 1))
     if not headless:
         window.set_minimum_size(*MIN_WINDOW_SIZE)
     return window
@@ -77,6 +92,7 @@ def play(args) -> int:
     else:
         campaign, path, level = _campaign_and_level(args.level)
     frames = getattr(args, "frames", None)
+    samples = _msaa_samples()
     if not _has_display():
         print("error: play: no display to open the window on (DISPLAY is not set); "
               "`splashbox render` draws a level without one", file=sys.stderr)
@@ -86,7 +102,7 @@ def play(args) -> int:
 
     warm_up()  # compile (or load) the kernels before the window opens, not in its first frame
     try:
-        window = _open_window("Splashbox")
+        window = _open_window("Splashbox", samples)
     except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
         print(f"error: play: cannot open an OpenGL window: {err}", file=sys.stderr)
         return 1
@@ -100,14 +116,14 @@ def play(args) -> int:
     else:
         view = PlayView(path, level=level, campaign=campaign, progress=progress, replay=replay, window=window)
     if frames:
-        return _run_frames(window, view, int(frames))
+        return _run_frames(window, view, int(frames), samples)
     import arcade
 
     arcade.run(view)
     return 0
 
 
-def _run_frames(window, view, frames: int) -> int:
+def _run_frames(window, view, frames: int, samples: int) -> int:
     """Run ``frames`` frames of 1/60 s of game time each, as fast as they can be computed, then
     print where the time went and quit: a benchmark of the real game loop.
 
@@ -137,7 +153,7 @@ def _run_frames(window, view, frames: int) -> int:
     renderer = window.ctx.info.RENDERER
     print(f"{frames} frames in {total:.2f} s: {1000 * total / frames:.1f} ms/frame "
           f"(simulation {1000 * sim_seconds / frames:.1f} ms, drawing {1000 * draw_seconds / frames:.1f} ms)"
-          f"{particles}; {renderer}")
+          f"{particles}; {window.width}x{window.height}, MSAA {samples}, {renderer}")
     window.close()
     return 0
 
