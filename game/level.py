@@ -42,6 +42,18 @@ __all__ = [
     "MAX_SPACING",
     "MAX_POLYGON_POINTS",
     "MAX_COORDINATE",
+    "MAX_LEVEL_POLYGON_POINTS",
+    "MAX_EMITTERS",
+    "MAX_COLLIDERS",
+    "MAX_ZONES",
+    "MAX_DURATION",
+    "MAX_GRAVITY",
+    "MAX_SPEED",
+    "MAX_ANGULAR_SPEED",
+    "MIN_PERIOD",
+    "MAX_DENSITY",
+    "MIN_BODY_MASS",
+    "MAX_FRICTION",
     "LevelError",
     "World",
     "Fluid",
@@ -75,6 +87,23 @@ MIN_SPACING = 0.001  # m
 MAX_SPACING = 1.0  # m
 MAX_POLYGON_POINTS = 1000  # the self-intersection check can be quadratic in the point count
 MAX_COORDINATE = 1_000_000.0  # m: bound on positions and lengths, far beyond any world
+# Bounds on how much work a file may ask of the loader (and of the simulation that follows it):
+# a 16 MiB file can hold hundreds of thousands of objects, and the polygon check's cost grows
+# with the square of a polygon's point count.
+MAX_LEVEL_POLYGON_POINTS = 10_000  # all polygons of a level together
+MAX_EMITTERS = 1_000
+MAX_COLLIDERS = 10_000
+MAX_ZONES = 1_000
+# Physical bounds, far beyond any playable level, that keep the simulation's arithmetic finite
+# (a step's substep count, a kinematic body's phase, a body's mass and its contacts).
+MAX_DURATION = 86_400.0  # s: one day
+MAX_GRAVITY = 1_000.0  # m/s², each component: about 100 g
+MAX_SPEED = 1_000.0  # m/s: a stream's speed and a kinematic body's peak speed
+MAX_ANGULAR_SPEED = 1_000.0  # rad/s: a rotating kinematic body
+MIN_PERIOD = 0.001  # s: an oscillating kinematic body
+MAX_DENSITY = 100_000.0  # kg/m²: a hundred times water
+MIN_BODY_MASS = 1e-6  # kg: a dynamic body's density times its area
+MAX_FRICTION = 100.0  # pymunk multiplies the two frictions of a contact
 
 Vec2 = tuple[float, float]
 
@@ -428,8 +457,7 @@ def _show(value: Any) -> str:
             return "Infinity" if value > 0 else "-Infinity"
         return repr(value)
     if isinstance(value, str):
-        text = json.dumps(value[:60] + ("..." if len(value) > 60 else ""), ensure_ascii=False)
-        return text
+        return _printable(json.dumps(value[:60] + ("..." if len(value) > 60 else ""), ensure_ascii=False))
     if isinstance(value, Mapping):
         return "an object"
     if isinstance(value, list | tuple):
@@ -437,6 +465,16 @@ def _show(value: Any) -> str:
             return "[" + ", ".join(_show(v) for v in value) + "]"
         return f"an array of {len(value)}"
     return type(value).__name__
+
+
+def _printable(text: str) -> str:
+    r"""``text`` with each character that is not printable (line and paragraph separators, C1
+    controls, lone surrogates) written as its JSON escape, so that a message stays one line.
+
+    >>> print(_printable('"a\u2028b"'))
+    "a\u2028b"
+    """
+    return "".join(c if c.isprintable() else json.dumps(c)[1:-1] for c in text)
 
 
 def _type_name(value: Any) -> str:
@@ -468,6 +506,7 @@ class _Checker:
 
     def __init__(self, source: str) -> None:
         self.source = source
+        self.polygon_points = 0  # points of the polygons checked so far
 
     def fail(self, path: str, message: str) -> LevelError:
         return LevelError(self.source, path, message)
@@ -506,6 +545,11 @@ class _Checker:
     def string(self, value: Any, path: str, *, non_empty: bool = False) -> str:
         if not isinstance(value, str):
             raise self.fail(path, f"must be a string, got {_type_name(value)}")
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError as exc:
+            escape = json.dumps(value[exc.start])[1:-1]
+            raise self.fail(path, f"must be Unicode text, it holds a lone surrogate {escape}") from None
         if non_empty and not value.strip():
             raise self.fail(path, "must not be empty")
         return value
@@ -551,6 +595,20 @@ class _Checker:
             rule = f"must be between -{bound} and {bound} m" if signed else f"must be <= {bound} m"
             raise self.fail(path, f"{rule}, got {_show(raw)}")
         return number
+
+    def bounded(self, number: float, path: str, raw: Any, highest: float, unit: str, *, signed: bool = False) -> float:
+        """``number`` (already checked) if its size is at most ``highest`` (in ``unit``)."""
+        if abs(number) > highest:
+            rule = f"must be between -{highest:g} and {highest:g}" if signed else f"must be <= {highest:g}"
+            raise self.fail(path, f"{rule} {unit}, got {_show(raw)}")
+        return number
+
+    def section(self, data: Mapping[str, Any], key: str, highest: int) -> list[Any]:
+        """The array ``data[key]`` (empty when absent) of at most ``highest`` items."""
+        items = self.array(data.get(key, []), key)
+        if len(items) > highest:
+            raise self.fail(key, f"a level may have at most {highest} {key}, got {len(items)}")
+        return items
 
     # -- numbers with rules -------------------------------------------------------------------
 
@@ -614,15 +672,15 @@ class _Checker:
         fluid = self.fluid(data.get("fluid", {}), world)
         emitters = tuple(
             self.emitter(item, f"emitters[{i}]", world, fluid.spacing)
-            for i, item in enumerate(self.array(data.get("emitters", []), "emitters"))
+            for i, item in enumerate(self.section(data, "emitters", MAX_EMITTERS))
         )
         colliders = tuple(
             self.collider(item, f"colliders[{i}]")
-            for i, item in enumerate(self.array(data.get("colliders", []), "colliders"))
+            for i, item in enumerate(self.section(data, "colliders", MAX_COLLIDERS))
         )
         zones = tuple(
             self.zone(item, f"zones[{i}]")
-            for i, item in enumerate(self.array(data.get("zones", []), "zones"))
+            for i, item in enumerate(self.section(data, "zones", MAX_ZONES))
         )
         level = Level(
             world=world,
@@ -637,6 +695,9 @@ class _Checker:
         self.unique_ids(colliders, "colliders", [c.body != "static" for c in colliders], "body")
         self.unique_ids(zones, "zones", [z.kind == "goal" for z in zones], "goal")
         self.particle_limit(level, max_particles)
+        # Checked after the particle limit: a stream that a long duration overfills is named first.
+        if duration is not None:
+            self.bounded(duration, "duration", data["duration"], MAX_DURATION, "s (one day)")
         return level
 
     def format(self, data: Mapping[str, Any]) -> None:
@@ -662,7 +723,10 @@ class _Checker:
                     f"world.size[{axis}]",
                     f"must be > 0 and <= {MAX_WORLD_SIDE:g} m, got {_show(obj['size'][axis])}",
                 )
-        gravity = self.vec2(obj.get("gravity", [0.0, -9.81]), "world.gravity")
+        raw_gravity = obj.get("gravity", [0.0, -9.81])
+        gravity = self.vec2(raw_gravity, "world.gravity")
+        for axis in (0, 1):
+            self.bounded(gravity[axis], f"world.gravity[{axis}]", raw_gravity[axis], MAX_GRAVITY, "m/s²", signed=True)
         bounds = self.choice(obj.get("bounds", "closed"), "world.bounds", _BOUNDS, "bounds")
         return World(size=size, gravity=gravity, bounds=bounds)
 
@@ -739,6 +803,7 @@ class _Checker:
         if direction == (0.0, 0.0):
             raise self.fail(f"{path}.direction", "must not be [0, 0]")
         speed = self.at_least(self.require(obj, "speed", path), f"{path}.speed", 0.0)
+        self.bounded(speed, f"{path}.speed", obj["speed"], MAX_SPEED, "m/s")
         width = self.positive(self.require(obj, "width", path), f"{path}.width")
         self.length(width, f"{path}.width", obj["width"])
         rate = self.positive(self.require(obj, "rate", path), f"{path}.rate")
@@ -762,13 +827,23 @@ class _Checker:
             obj, path, _MOTION_KEYS[kind], f"an {kind} motion" if kind == "oscillate" else f"a {kind} motion"
         )
         if kind == "rotate":
-            return Rotate(speed=self.number(self.require(obj, "speed", path, " (rad/s)"), f"{path}.speed"))
+            speed = self.number(self.require(obj, "speed", path, " (rad/s)"), f"{path}.speed")
+            self.bounded(speed, f"{path}.speed", obj["speed"], MAX_ANGULAR_SPEED, "rad/s", signed=True)
+            return Rotate(speed=speed)
         axis = self.vec2(self.require(obj, "axis", path), f"{path}.axis")
         if axis == (0.0, 0.0):
             raise self.fail(f"{path}.axis", "must not be [0, 0]")
         amplitude = self.at_least(self.require(obj, "amplitude", path, " (m)"), f"{path}.amplitude", 0.0)
         self.length(amplitude, f"{path}.amplitude", obj["amplitude"])
         period = self.positive(self.require(obj, "period", path, " (s)"), f"{path}.period")
+        if period < MIN_PERIOD:
+            raise self.fail(f"{path}.period", f"must be >= {MIN_PERIOD:g} s, got {_show(obj['period'])}")
+        peak = 2 * math.pi * amplitude / period
+        if peak > MAX_SPEED:
+            raise self.fail(
+                f"{path}.period",
+                f"moves the body at up to {peak:.3g} m/s (2 pi amplitude / period), more than {MAX_SPEED:g} m/s",
+            )
         phase = self.number(obj.get("phase", 0.0), f"{path}.phase")
         return Oscillate(axis=axis, amplitude=amplitude, period=period, phase=phase)
 
@@ -786,7 +861,7 @@ class _Checker:
         body_id = obj.get("id")
         if body_id is not None:
             body_id = self.string(body_id, f"{path}.id", non_empty=True)
-        friction = self.at_least(obj.get("friction", 0.5), f"{path}.friction", 0.0)
+        friction = self.within(obj.get("friction", 0.5), f"{path}.friction", 0.0, MAX_FRICTION)
         elasticity = self.within(obj.get("elasticity", 0.0), f"{path}.elasticity", 0.0, 1.0)
 
         density = obj.get("density")
@@ -794,6 +869,7 @@ class _Checker:
             if density is None:
                 raise self.fail(f"{path}.density", "required for a dynamic collider (kg/m², > 0)")
             density = self.positive(density, f"{path}.density")
+            self.bounded(density, f"{path}.density", obj["density"], MAX_DENSITY, "kg/m²")
         elif density is not None:
             raise self.fail(f"{path}.density", f"only a dynamic collider has a density (this one is {body})")
 
@@ -832,14 +908,29 @@ class _Checker:
                     raise self.fail(f"{path}.size[{axis}]", f"must be > 0, got {_show(obj['size'][axis])}")
                 self.length(size[axis], f"{path}.size[{axis}]", obj["size"][axis])
             angle = self.number(obj.get("angle", 0.0), f"{path}.angle")
+            self.mass(density, size[0] * size[1], path)
             return Collider(**common, center=center, size=size, angle=angle)
         if kind == "circle":
             center = self.point(self.require(obj, "center", path), f"{path}.center")
             radius = self.positive(self.require(obj, "radius", path, " (m)"), f"{path}.radius")
             self.length(radius, f"{path}.radius", obj["radius"])
+            self.mass(density, math.pi * radius * radius, path)
             return Collider(**common, center=center, radius=radius)
         points = self.polygon(self.require(obj, "points", path), f"{path}.points", body)
+        self.mass(density, abs(_signed_area(points)), path)
         return Collider(**common, points=points)
+
+    def mass(self, density: float | None, area: float, path: str) -> None:
+        """A dynamic body (``density`` not None) must weigh at least MIN_BODY_MASS."""
+        if density is None:
+            return
+        mass = density * area
+        if not mass >= MIN_BODY_MASS:
+            raise self.fail(
+                f"{path}.density",
+                f"gives the body a mass of {mass:.3g} kg ({area:.3g} m² at {density:g} kg/m²), "
+                f"less than {MIN_BODY_MASS:g} kg",
+            )
 
     def polygon(self, value: Any, path: str, body: str) -> tuple[Vec2, ...]:
         items = self.array(value, path)
@@ -847,6 +938,11 @@ class _Checker:
             raise self.fail(path, f"a polygon needs at least 3 points, got {len(items)}")
         if len(items) > MAX_POLYGON_POINTS:
             raise self.fail(path, f"a polygon may have at most {MAX_POLYGON_POINTS} points, got {len(items)}")
+        self.polygon_points += len(items)
+        if self.polygon_points > MAX_LEVEL_POLYGON_POINTS:
+            raise self.fail(
+                path, f"the polygons of a level may have at most {MAX_LEVEL_POLYGON_POINTS} points in all"
+            )
         points = tuple(self.point(item, f"{path}[{i}]") for i, item in enumerate(items))
         n = len(points)
         for i in range(n):

@@ -254,3 +254,13 @@ def test_render_bad_input_is_one_line_and_exit_2(tmp_path, write_level, capsys):
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], err
     assert not (tmp_path / "a.png").exists()
+
+
+@pytest.mark.parametrize("name", ["game.render.camera", "game.render.shapes", "game.render.liquid",
+                                  "game.render.scene", "game.app.clock", "game.app.campaign", "game.app.hud"])
+def test_docstring_examples_hold(name):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(name))
+    assert result.attempted > 0 and result.failed == 0

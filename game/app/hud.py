@@ -27,7 +27,7 @@ HELP = ("Space pause   N step   Backspace restart   F speed x2   V look   R reco
 class Smoothed:
     """An exponential moving average (what the HUD shows of noisy per-frame numbers).
 
-    >>> s = Smoothed(0.5); s.add(10.0); s.add(20.0)
+    >>> s = Smoothed(0.5); _ = s.add(10.0); s.add(20.0)
     15.0
     """
 

@@ -6,8 +6,8 @@ to the level list. The left mouse button grabs the dynamic body under the cursor
 
 The simulation advances in fixed steps (StepClock), so what happens depends on the inputs and
 the steps they arrive at, not on the frame rate. While a body is held, the pointer's world
-position is sent as a ``move`` before every step: the grip then follows the pointer at the
-pointer's own speed and stops when it stops.
+position is sent as a ``move`` before each step in which it has moved: the grip follows the
+pointer and stands still when it does.
 
     splashbox play levels/04-crate.json
 """
@@ -70,6 +70,7 @@ class PlayView(arcade.View):
         self.recorder = Recorder.attach(self.sim) if record else None
         self.holding = False
         self.pointer: tuple[float, float] | None = None
+        self.sent_pointer: tuple[float, float] | None = None  # the grip's last target
         self.won_for: float | None = None  # wall seconds since the level was won
         self.saved_replay: str | None = None
         self.improved = False
@@ -112,8 +113,10 @@ class PlayView(arcade.View):
                 return False
             for event in self.replay_events.get(sim.step_count, ()):
                 sim.push_input(event)
-        elif self.holding and self.pointer is not None and sim.world.grip is not None:
+        elif (self.holding and self.pointer is not None and self.pointer != self.sent_pointer
+              and sim.world.grip is not None):
             sim.move(self.pointer)
+            self.sent_pointer = self.pointer
         sim.step()
         return True
 
@@ -257,7 +260,7 @@ class PlayView(arcade.View):
         point = self._world_point(x, y)
         self.sim.grab(point)
         self.holding = True
-        self.pointer = point
+        self.pointer = self.sent_pointer = point
 
     def on_mouse_drag(self, x: int, y: int, dx: int, dy: int, buttons: int, modifiers: int) -> None:
         if self.holding:
