@@ -20,7 +20,7 @@ from pathlib import Path
 import arcade
 
 from game.app.clock import StepClock
-from game.app.hud import GOOD, RECORD, TEXT, WARN, Hud, Smoothed
+from game.app.hud import FONT, GOOD, RECORD, TEXT, WARN, Hud, Smoothed
 from game.level import load_level
 from game.render.camera import Camera
 from game.render.scene import SceneRenderer
@@ -53,6 +53,8 @@ class PlayView(arcade.View):
         self.message = ""
         self.message_color = GOOD
         self.speed = 1.0
+        self.banner = arcade.Text("Goal reached!", 0, 0, GOOD, 28, bold=True, font_name=FONT, anchor_x="center",
+                                  anchor_y="center")
         self.restart(record=False)
 
     # -- the level ------------------------------------------------------------------------
@@ -171,6 +173,9 @@ class PlayView(arcade.View):
         self.scene.draw_labels(camera)
         self._update_hud()
         self.hud.draw(self.window.width, self.window.height)
+        if self.won_for is not None:
+            self.banner.position = (self.window.width / 2, self.window.height / 2)
+            self.banner.draw()
 
     def _state(self) -> tuple[str, tuple]:
         parts = []
@@ -201,9 +206,8 @@ class PlayView(arcade.View):
                         state=state, state_color=color, message=self.message, message_color=self.message_color)
 
     def on_resize(self, width: int, height: int) -> None:
-        # the camera follows the window size on every frame; drop the message that no longer fits
-        if width < 480:
-            self.hud.show_help = False
+        # the camera follows the window size on every frame; the key line fits from 640 pixels
+        self.hud.show_help = width >= 640
 
     # -- input ----------------------------------------------------------------------------
     def on_key_press(self, symbol: int, modifiers: int) -> None:
