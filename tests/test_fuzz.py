@@ -90,6 +90,11 @@ REPLAY_SEED: dict[str, Any] = {
     "expect": {"state_hash": "ab" * 32, "won": False, "goals": {"spill": 0.25}, "platform": "Linux-x86_64"},
 }
 
+# the replay above and those recorded for the levels
+REPLAY_SEEDS: dict[str, Any] = {"constructed": REPLAY_SEED} | {
+    path.name: json.loads(path.read_bytes()) for path in sorted((ROOT / "levels" / "replays").glob("*.json"))
+}
+
 FUZZ_SCALE = float(os.environ.get("SPLASHBOX_FUZZ_SCALE", "1"))
 CALL_SECONDS = 10.0  # one load: generous on a busy machine, far below a hang
 
@@ -855,13 +860,21 @@ def test_the_limits_themselves_are_accepted() -> None:
 REPLAY_WORDS = vocabulary(huge_integers=False, odd_keys=False)
 
 
-@given(mutated(REPLAY_SEED, REPLAY_WORDS))
+replay_seeds = st.sampled_from(sorted(REPLAY_SEEDS))
+
+
+def test_the_replay_seeds_are_valid_replays() -> None:
+    for name, data in REPLAY_SEEDS.items():
+        assert isinstance(check_parse_replay(data, name), Replay)
+
+
+@given(replay_seeds.flatmap(lambda name: mutated(REPLAY_SEEDS[name], REPLAY_WORDS)))
 @settings(FUZZ, max_examples=budget(300))
 def test_mangled_replay_objects_parse_or_name_the_field(data: Any) -> None:
     check_parse_replay(data)
 
 
-@given(mangled_bytes(REPLAY_SEED, REPLAY_WORDS))
+@given(replay_seeds.flatmap(lambda name: mangled_bytes(REPLAY_SEEDS[name], REPLAY_WORDS)))
 @settings(FUZZ, max_examples=budget(200))
 def test_mangled_replay_files_load_or_give_one_line(fuzz_dir: Path, data: bytes) -> None:
     path = fuzz_dir / "mangled-replay.json"
