@@ -12,7 +12,7 @@ import pytest
 from conftest import ROOT, run_cli
 
 from game.level import load_level
-from game.replay import Recorder, load_replay, next_replay_path, replay_outcome, simulate
+from game.replay import Recorder, load_replay, next_replay_path, open_level, replay_outcome, simulate
 from game.sim import Simulation
 
 REPLAYS = sorted((ROOT / "levels" / "replays").glob("*.json"))
@@ -181,3 +181,15 @@ def test_a_replay_travels_with_its_level(tmp_path):
     shutil.copytree(tmp_path / "a", moved)
     outcome = replay_outcome(load_replay(moved / "replays" / "pool-1.json"))
     assert not outcome.level_changed and outcome.summary["state_hash"] == sim.state_hash()
+
+
+INTERACTIVE = [p for p in REPLAYS if json.loads(p.read_text())["events"]]
+
+
+@pytest.mark.parametrize("path", INTERACTIVE, ids=[p.stem for p in INTERACTIVE])
+def test_a_level_that_needs_the_player_is_not_won_without_the_replays_inputs(path):
+    replay = load_replay(path)
+    level, _ = open_level(replay)
+    sim = Simulation(level, dt=replay.dt)
+    sim.run(replay.steps * replay.dt)
+    assert not sim.won, f"{path.name}: the level wins by itself"

@@ -327,11 +327,14 @@ def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
 
 
 @nb.njit(cache=True)
-def slide_out(px, py, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count, body, body_current):
-    """Move p (world) out of moving shape k along the shape's surface, away from the body's centre.
+def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
+              body, body_current):
+    """Move p (world) out of moving shape k along the shape's surface: back the way the particle
+    came (``back``: its position before the step), else away from the body's centre.
 
-    For a particle squeezed between a body and a surface facing it (a crate resting on the floor),
-    where pushing out of either one pushes it into the other: it leaves the gap sideways.
+    For a particle squeezed between a body and a surface facing it (a crate resting on the floor,
+    a ball plugging a funnel), where pushing out of either one pushes it into the other: it leaves
+    the gap sideways, and never through to the far side of the plug.
     """
     q = body[k]
     bx = body_current[q, 0]
@@ -341,7 +344,9 @@ def slide_out(px, py, k, grow, skin, kind, radius, a, b, vertices, vertex_start,
     _, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count)
     tx = -ny
     ty = nx
-    if tx * lx + ty * ly < 0.0:
+    bx_l, by_l = to_local(back_x, back_y, bx, by, angle)
+    along = tx * (bx_l - lx) + ty * (by_l - ly)
+    if along < 0.0 or (along == 0.0 and tx * lx + ty * ly < 0.0):
         tx = -tx
         ty = -ty
     reach = shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count) + grow
@@ -420,8 +425,9 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
             if first_k >= 0 and k != first_k and nx * first_nx + ny * first_ny < -0.3:
                 squeezer = k if body[k] >= 0 else first_k
                 if body[squeezer] >= 0:
-                    ex, ey = slide_out(ex, ey, squeezer, particle_radius, skin, kind, radius, a, b, vertices,
-                                       vertex_start, vertex_count, body, body_current)
+                    ex, ey = slide_out(ex, ey, previous[i, 0], previous[i, 1], squeezer, particle_radius, skin,
+                                       kind, radius, a, b, vertices, vertex_start, vertex_count, body,
+                                       body_current)
                     first_k = -1
                     continue
             if first_k < 0:
