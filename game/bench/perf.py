@@ -1,0 +1,306 @@
+"""``splashbox bench perf``: what a frame of 1/60 s simulated costs, by phase, against particle
+count; what each skip saves; memory per particle; start-up on a cold and a warm cache.
+
+Every timing comes with the density error of the same run, since speed bought by letting the
+water compress does not count. Phases are timed by wrapping the Simulation's parts from outside
+(the step itself carries no timers):
+
+- grid: the neighbour grid's counting sort;
+- contacts: the wall and body contacts of every particle;
+- solver: the density relaxation and the viscosity;
+- sweep: the swept clamp against every collider;
+- coupling: the fluid's impulses summed for each body;
+- bodies: pymunk's step, kinematic motion and the bodies' transforms;
+- zones: drains, goals;
+- other: prediction, velocities, emitters, the NaN guard, Python overhead (total minus the rest).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+
+from game.bench.plot import Chart, stacked_bars
+from game.bench.report import Progress, machine, markdown_table, suite_folder, write_json, write_text
+
+FRAME = 1.0 / 60.0
+PHASES = ("grid", "contacts", "solver", "sweep", "coupling", "bodies", "zones", "other")
+SPACING = 0.02
+
+
+def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = SPACING) -> dict:
+    """A column a x 2a of about ``count`` particles at the left of a tank 4a x 2.5a, with
+    ``bodies`` floating boxes (density 500) and ``obstacles`` small static circles on the floor."""
+    a = spacing * math.sqrt(count / 2.0)
+    cols = max(int(round(a / spacing)), 1)
+    a = cols * spacing
+    width, height = 4.0 * a, 2.5 * a
+    colliders = []
+    for k in range(bodies):
+        size = 0.12 * a
+        colliders.append({"kind": "box", "center": [a * (1.6 + 0.8 * k), 0.3 * a], "size": [size, size],
+                          "body": "dynamic", "density": 500.0, "id": f"box{k}"})
+    for k in range(obstacles):
+        x = a * 1.2 + (width - a * 1.3) * (k + 0.5) / max(obstacles, 1)
+        colliders.append({"kind": "circle", "center": [x, 0.03 * a + 0.02], "radius": 0.012})
+    return {
+        "format": "splashbox.level/1",
+        "world": {"size": [width, height], "bounds": "closed"},
+        "fluid": {"preset": "water", "spacing": spacing},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [a, 2.0 * a]}],
+        "colliders": colliders,
+    }
+
+
+def still_pool(count: int, spacing: float = SPACING) -> dict:
+    """A pool about ``count`` particles big, 4 times as wide as deep."""
+    depth_rows = max(int(round(math.sqrt(count / 4.0))), 1)
+    depth = depth_rows * spacing
+    width = 4.0 * depth
+    return {
+        "format": "splashbox.level/1",
+        "world": {"size": [width, 1.5 * depth], "bounds": "closed"},
+        "fluid": {"preset": "water", "spacing": spacing},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [width, depth]}],
+    }
+
+
+class PhaseTimer:
+    """Wall time of each phase of a Simulation's steps, measured by wrapping its parts."""
+
+    def __init__(self, sim):
+        import game.sim as simmod
+
+        self.sim = sim
+        self.totals = dict.fromkeys(PHASES, 0.0)
+        self.calls = dict.fromkeys(PHASES, 0)
+        self._module = simmod
+        self._saved = {}
+
+    def _wrap(self, phase, fn):
+        totals = self.totals
+        calls = self.calls
+
+        def timed(*args, **kwargs):
+            calls[phase] += 1
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                totals[phase] += time.perf_counter() - start
+
+        return timed
+
+    @contextmanager
+    def active(self):
+        sim, mod = self.sim, self._module
+        patches = [(mod, "find_contacts", "contacts"), (mod, "sweep_particles", "sweep"),
+                   (mod, "body_impulses", "coupling")]
+        for owner, name, phase in patches:
+            self._saved[(id(owner), name)] = (owner, name, getattr(owner, name))
+            setattr(owner, name, self._wrap(phase, getattr(owner, name)))
+        instance = [(sim.grid, "sort", "grid"), (sim.fluid, "relax", "solver"), (sim.fluid, "viscosity", "solver"),
+                    (sim, "_step_bodies", "bodies"), (sim, "_zones", "zones")]
+        for owner, name, phase in instance:
+            setattr(owner, name, self._wrap(phase, getattr(owner, name)))
+        try:
+            yield self
+        finally:
+            for owner, name, original in self._saved.values():
+                setattr(owner, name, original)
+            for owner, name, _ in instance:
+                delattr(owner, name)  # back to the class's method
+
+    def split(self, total: float) -> dict[str, float]:
+        out = dict(self.totals)
+        out["other"] = max(total - sum(v for k, v in self.totals.items() if k != "other"), 0.0)
+        return out
+
+
+def time_frames(level_dict: dict, frames: int, warm_frames: int = 1, name: str = "scene") -> dict:
+    """Run ``warm_frames`` untimed, then ``frames`` frames of 1/60 s with the phases timed."""
+    from game.level import parse_level
+    from game.sim import Simulation
+
+    sim = Simulation(parse_level(level_dict, name))
+    steps_per_frame = max(int(round(FRAME / sim.dt)), 1)
+    for _ in range(warm_frames * steps_per_frame):
+        sim.step()
+    timer = PhaseTimer(sim)
+    peak = 0.0
+    with timer.active():
+        start = time.perf_counter()
+        for _ in range(frames * steps_per_frame):
+            sim.step()
+            peak = max(peak, sim.fluid.max_density_error)
+        total = time.perf_counter() - start
+    phases = timer.split(total)
+    n = sim.particles.count
+    steps = frames * steps_per_frame
+    return {
+        "particles": n, "frames": frames, "bodies": len(sim.world.bodies),
+        "ms_per_frame": total * 1000.0 / frames,
+        "us_per_particle_step": total * 1e6 / max(steps * n, 1),
+        "phases_ms_per_frame": {k: v * 1000.0 / frames for k, v in phases.items()},
+        "density_error": peak, "mean_density_error": float(sim.fluid.mean_density_error),
+        "substeps": sim.substeps_used, "nan": sim.summary()["nan"], "calls": dict(timer.calls),
+    }
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def memory_probe(count: int) -> dict:
+    """Resident memory a scene of ``count`` particles adds (run in a fresh process by the suite)."""
+    from game.level import parse_level
+    from game.sim import Simulation, warm_up
+
+    warm_up()
+    level = parse_level(dam_break(count, bodies=3), "memory")
+    before = _rss_bytes()
+    sim = Simulation(level)
+    for _ in range(4):
+        sim.step()
+    after = _rss_bytes()
+    n = sim.particles.count
+    return {"particles": n, "rss_growth_bytes": after - before, "bytes_per_particle": (after - before) / max(n, 1)}
+
+
+def _python(code: str, env: dict | None = None, timeout: float = 900.0) -> dict:
+    full = dict(os.environ)
+    full.update(env or {})
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    full["PYTHONPATH"] = root + os.pathsep + full.get("PYTHONPATH", "")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=full, timeout=timeout)
+    if proc.returncode != 0:
+        raise RuntimeError(f"bench subprocess failed: {proc.stderr.strip().splitlines()[-1:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+STARTUP = """
+import json, time
+start = time.perf_counter()
+from game.level import load_level
+from game.sim import Simulation, warm_up
+compiled = warm_up()
+sim = Simulation(load_level({level!r}))
+for _ in range(2):
+    sim.step()
+print(json.dumps({{"seconds": time.perf_counter() - start, "compiled": compiled}}))
+"""
+
+
+def startup(level_path: str) -> dict:
+    """Seconds from a fresh process to the first frame simulated, with an empty and a filled cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {"NUMBA_CACHE_DIR": cache}
+        cold = _python(STARTUP.format(level=level_path), env)
+        warm = _python(STARTUP.format(level=level_path), env)
+    return {"cold_seconds": cold["seconds"], "cold_compiled": cold["compiled"], "warm_seconds": warm["seconds"],
+            "warm_compiled": warm["compiled"]}
+
+
+def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None) -> dict:
+    folder = suite_folder(out, "perf")
+    counts = counts or ((5_000, 10_000, 20_000, 40_000) if quick else (5_000, 10_000, 20_000, 40_000, 100_000))
+    frames = frames or (4 if quick else 12)
+    memory_counts = memory_counts or (10_000, 100_000)
+    plan = len(counts) + 4 + len(memory_counts) + 1
+    progress = Progress(plan, "perf")
+    from game.sim import warm_up
+
+    warm_up()
+    scaling = []
+    for n in counts:
+        r = time_frames(dam_break(n), frames, name=f"dam-{n}")
+        scaling.append({"scene": "dam break, 3 bodies", **r})
+        progress.step(f"{r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame")
+    skips = {}
+    n = counts[min(1, len(counts) - 1)]
+    skips["bodies"] = time_frames(dam_break(n, bodies=3), frames, name="with-bodies")
+    progress.step("with bodies")
+    skips["no_bodies"] = time_frames(dam_break(n, bodies=0), frames, name="no-bodies")
+    progress.step("without bodies")
+    skips["walls_only"] = time_frames(dam_break(n, bodies=0, obstacles=0), frames, name="walls")
+    progress.step("4 walls")
+    skips["obstacles_200"] = time_frames(dam_break(n, bodies=0, obstacles=200), frames, name="obstacles")
+    progress.step("200 static colliders")
+    memory = []
+    for m in memory_counts:
+        memory.append(_python(f"import json; from game.bench.perf import memory_probe; "
+                              f"print(json.dumps(memory_probe({m})))"))
+        progress.step(f"memory at {m}")
+    from pathlib import Path
+
+    level = str(Path(__file__).resolve().parent.parent.parent / "levels" / "01-vessels.json")
+    start = startup(level)
+    progress.step("start-up")
+    data = {"machine": machine(), "quick": quick, "scaling": scaling, "skips": skips, "memory": memory,
+            "startup": start}
+    write_json(os.path.join(folder, "results.json"), data)
+    write_report(folder, data)
+    first, last = scaling[0], scaling[-1]
+    summary = {
+        "ms_per_frame_10k": next((r["ms_per_frame"] for r in scaling if abs(r["particles"] - 10_000) < 500), None),
+        "us_per_particle_step": min(r["us_per_particle_step"] for r in scaling),
+        "scaling_ratio": last["us_per_particle_step"] / first["us_per_particle_step"],
+        "cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"],
+    }
+    return {"summary": summary, "exit": 0}
+
+
+def write_report(folder: str, data: dict) -> None:
+    scaling = data["scaling"]
+    rows = [{**r, **{f"ph_{k}": v for k, v in r["phases_ms_per_frame"].items()}} for r in scaling]
+    cols = [("particles", "particles", "d"), ("ms_per_frame", "ms / frame", ".1f"),
+            ("us_per_particle_step", "µs / particle-step", ".2f"), ("density_error", "peak density error", ".3f"),
+            ("substeps", "substeps", "d")] + [(f"ph_{k}", k, ".1f") for k in PHASES]
+    lines = ["# Performance", "", f"{'Quick' if data['quick'] else 'Full'} run on {data['machine']['platform']}, "
+             f"{data['machine']['cpus']} CPUs, {data['machine']['numba_threads']} numba threads. "
+             "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame.", "",
+             "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
+    s = data["skips"]
+    skip_rows = [
+        {"what": "a level without bodies: coupling work", "with": s["bodies"]["phases_ms_per_frame"]["coupling"]
+         + s["bodies"]["phases_ms_per_frame"]["bodies"], "without": s["no_bodies"]["phases_ms_per_frame"]["coupling"]
+         + s["no_bodies"]["phases_ms_per_frame"]["bodies"]},
+        {"what": "sweep with 200 static colliders against 4 walls", "with": s["obstacles_200"]["phases_ms_per_frame"]["sweep"],
+         "without": s["walls_only"]["phases_ms_per_frame"]["sweep"]},
+    ]
+    for r in skip_rows:
+        r["ratio"] = r["with"] / r["without"] if r["without"] > 0 else math.inf
+    lines += ["## Skips", "", markdown_table(skip_rows, [("what", "what", ""), ("with", "ms / frame with", ".2f"),
+                                                          ("without", "ms / frame without", ".2f"),
+                                                          ("ratio", "ratio", ".2f")]),
+              "Sleeping regions (a settled pool) are not implemented: no number.", ""]
+    lines += ["## Memory", "", markdown_table(data["memory"], [("particles", "particles", "d"),
+                                                             ("rss_growth_bytes", "resident growth (bytes)", "d"),
+                                                             ("bytes_per_particle", "bytes / particle", ".0f")])]
+    st = data["startup"]
+    lines += ["## Start-up (fresh process to the first frame of 01-vessels)", "",
+              f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled)",
+              f"- warm cache: {st['warm_seconds']:.1f} s ({st['warm_compiled']} compiled)", ""]
+    chart = Chart("ms per frame against particles", "particles", "ms per frame (1/60 s simulated)", logx=True, logy=True)
+    chart.line("dam break, 3 bodies", [r["particles"] for r in scaling], [r["ms_per_frame"] for r in scaling])
+    chart.line("real time (16.7 ms)", [scaling[0]["particles"], scaling[-1]["particles"]], [16.7, 16.7])
+    chart.save(os.path.join(folder, "ms-per-frame.png"))
+    chart = Chart("cost per particle-step", "particles", "µs per particle-step", logx=True)
+    chart.line("dam break, 3 bodies", [r["particles"] for r in scaling], [r["us_per_particle_step"] for r in scaling])
+    chart.save(os.path.join(folder, "us-per-particle-step.png"))
+    stacked_bars(os.path.join(folder, "phases.png"), "phases of a frame", "ms per frame",
+                 [str(r["particles"]) for r in scaling],
+                 {k: [r["phases_ms_per_frame"][k] for r in scaling] for k in PHASES})
+    lines += ["![ms per frame](ms-per-frame.png)", "", "![cost](us-per-particle-step.png)", "",
+              "![phases](phases.png)", ""]
+    write_text(os.path.join(folder, "results.md"), "\n".join(lines))

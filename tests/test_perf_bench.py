@@ -1,0 +1,45 @@
+"""The performance benchmark's machinery (no timings are asserted: those belong to the bench)."""
+
+from __future__ import annotations
+
+import json
+
+from game.bench.perf import PHASES, dam_break, run, time_frames
+from game.level import parse_level
+from game.sim import Simulation
+
+
+def test_the_scene_generator_gives_about_the_asked_particle_count():
+    for n in (2_000, 20_000):
+        level = parse_level(dam_break(n), "dam")
+        sim = Simulation(level)
+        sim.step()
+        assert abs(sim.particles.count - n) / n < 0.05
+        assert len(sim.world.bodies) == 3
+
+
+def test_phases_add_up_and_a_level_without_bodies_does_no_coupling_work():
+    with_bodies = time_frames(dam_break(600, bodies=3), frames=1, warm_frames=0)
+    without = time_frames(dam_break(600, bodies=0), frames=1, warm_frames=0)
+    for r in (with_bodies, without):
+        phases = r["phases_ms_per_frame"]
+        assert set(phases) == set(PHASES)
+        assert abs(sum(phases.values()) - r["ms_per_frame"]) < 1e-6 * max(r["ms_per_frame"], 1.0) + 1e-9
+        assert r["calls"]["solver"] > 0 and r["calls"]["sweep"] > 0 and r["nan"] == 0
+    assert with_bodies["calls"]["coupling"] > 0 and with_bodies["calls"]["bodies"] > 0
+    assert without["calls"]["coupling"] == 0 and without["calls"]["bodies"] == 0
+
+
+def test_bench_perf_writes_its_report(tmp_path):
+    out = run(quick=True, out=str(tmp_path), counts=(400, 800), frames=1, memory_counts=(400,))
+    folder = tmp_path / "perf"
+    data = json.loads((folder / "results.json").read_text())
+    assert len(data["scaling"]) == 2 and data["scaling"][0]["particles"] < data["scaling"][1]["particles"]
+    # a fresh cache compiles the kernels, a filled one serves them
+    assert data["startup"]["cold_compiled"] > 0 and data["startup"]["warm_compiled"] == 0
+    assert data["memory"][0]["particles"] > 0
+    table = (folder / "results.md").read_text()
+    assert "µs / particle-step" in table and "Skips" in table
+    for name in ("ms-per-frame.png", "us-per-particle-step.png", "phases.png"):
+        assert (folder / name).stat().st_size > 1000
+    assert out["summary"]["scaling_ratio"] > 0
