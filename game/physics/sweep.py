@@ -264,12 +264,20 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
                     best_k = k
                     best_cx = sx + t * dx
                     best_cy = sy + t * dy
+    move = math.sqrt(dx * dx + dy * dy)
     for m in range(moving.shape[0]):
         k = moving[m]
         q = body[k]
         cur_x = body_current[q, 0]
         cur_y = body_current[q, 1]
         cur_a = body_current[q, 2]
+        margin = grow + move
+        if first_pass:
+            # the body's own motion this step, at its farthest point
+            margin += math.sqrt((cur_x - body_previous[q, 0]) ** 2 + (cur_y - body_previous[q, 1]) ** 2)
+            margin += body_current[q, 3] * abs(cur_a - body_previous[q, 2])
+        if out_of_reach(ex, ey, body_current, q, margin):
+            continue
         if first_pass:
             lsx, lsy = to_local(sx, sy, body_previous[q, 0], body_previous[q, 1], body_previous[q, 2])
         else:
@@ -305,6 +313,8 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
     for m in range(moving.shape[0]):
         k = moving[m]
         q = body[k]
+        if out_of_reach(px, py, body_current, q, grow):
+            continue
         lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
         d, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count)
         if d < best_d:
@@ -473,6 +483,8 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
             else:
                 k = moving[m - (hi - lo)]
                 q = body[k]
+                if out_of_reach(px, py, body_current, q, reach):
+                    continue
                 lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
                 d, lnx, lny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start,
                                               vertex_count)
@@ -515,10 +527,40 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
 
 
 def transforms_array(bodies) -> np.ndarray:
-    """(B, 3) array of (x, y, angle) of pymunk bodies, for the kernels above."""
-    out = np.zeros((max(len(bodies), 1), 3))
+    """(B, 4) array of (x, y, angle, reach) of pymunk bodies, for the kernels above.
+
+    ``reach`` is the distance from the body's origin to the farthest point of its shapes: a
+    particle farther than that (plus its own radius) from the body cannot touch it, which lets
+    every kernel skip the bodies far from a particle at the cost of one distance.
+    """
+    out = np.zeros((max(len(bodies), 1), 4))
     for q, body_ in enumerate(bodies):
         out[q, 0] = body_.position.x
         out[q, 1] = body_.position.y
         out[q, 2] = body_.angle
+        out[q, 3] = body_reach(body_)
     return out
+
+
+def body_reach(body_) -> float:
+    import pymunk
+
+    reach = 0.0
+    for shape in body_.shapes:
+        if isinstance(shape, pymunk.Circle):
+            far = math.hypot(*shape.offset) + shape.radius
+        elif isinstance(shape, pymunk.Segment):
+            far = max(math.hypot(*shape.a), math.hypot(*shape.b)) + shape.radius
+        else:
+            far = max((math.hypot(*v) for v in shape.get_vertices()), default=0.0) + shape.radius
+        reach = max(reach, far)
+    return reach
+
+
+@nb.njit(cache=True, inline="always")
+def out_of_reach(px, py, transforms, q, margin):
+    """True when p (world) is farther than the body's reach plus ``margin`` from its origin."""
+    dx = px - transforms[q, 0]
+    dy = py - transforms[q, 1]
+    r = transforms[q, 3] + margin
+    return dx * dx + dy * dy > r * r
