@@ -35,6 +35,7 @@ from game.fluid.boundary import Contacts
 from game.fluid.clavet import ClavetSolver
 from game.fluid.grid import Grid
 from game.fluid.particles import Particles
+from game.fluid.pbf import PBFSolver
 from game.fluid.presets import parameter_table, resolve_params
 from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
 from game.physics.colliders import ColliderSet
@@ -47,7 +48,7 @@ PARTICLE_RADIUS = 0.3  # of the spacing: the disc the sweep keeps off the walls
 SKIN = 1e-5  # m left between a clamped particle and the surface
 MAX_CFL_SUBSTEPS = 64
 
-SOLVERS = {"clavet": ClavetSolver}
+SOLVERS = {"clavet": ClavetSolver, "pbf": PBFSolver}
 
 
 @dataclass(frozen=True)
