@@ -660,3 +660,21 @@ def test_positions_and_lengths_far_outside_any_world_are_refused() -> None:
     assert err.field == "colliders[0].points[0][0]"
     err = error_of(MINIMAL | {"colliders": [{"kind": "circle", "center": [1.0, 0.5], "radius": 1e7}]})
     assert (err.field, err.message) == ("colliders[0].radius", "must be <= 1000000 m, got 10000000.0")
+
+
+def test_the_documented_fluid_parameters_match_the_solvers_tables():
+    """docs/level-format.md lists every solver parameter with the range the loader accepts."""
+    from pathlib import Path
+
+    from game.fluid.presets import SOLVER_PARAMETERS
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "level-format.md").read_text()
+    table = text.split("| name | solvers | range | meaning |", 1)[1].split("\n\n", 1)[0]
+    rows = {line.split("|")[1].strip().strip("`"): line for line in table.splitlines() if line.startswith("| `")}
+    for solver, params in SOLVER_PARAMETERS.items():
+        for p in params:
+            assert p.name in rows, f"{p.name} is not documented"
+            row = rows[p.name]
+            for bound in (p.minimum, p.maximum):
+                shown = str(int(bound)) if float(bound).is_integer() else f"{bound:g}"
+                assert shown in row, f"{p.name} ({solver}): range bound {shown} missing from: {row}"
