@@ -159,8 +159,55 @@ def _run_frames(window, view, frames: int, samples: int) -> int:
 
 
 def edit(args) -> int:
-    print("error: edit: the level editor is not available yet", file=sys.stderr)
-    return 2
+    """Open the level editor on LEVEL: a level file, a new level (a ``.json`` path that does not
+    exist yet; without LEVEL the first free ``levels/untitled*.json``) or a Tiled map to import."""
+    from game.app.campaign import default_levels_folder
+    from game.app.editor_model import default_new_path, open_for_editing
+    from game.level import LevelError
+
+    path = Path(args.level) if args.level else default_new_path(default_levels_folder())
+    if not path.exists():
+        if path.suffix.lower() == ".tmx":
+            raise LevelError(str(path), "", "no such file")
+        if path.suffix.lower() != ".json":
+            raise BadInput(f"{path}: a new level's file name must end in .json")
+        folder = path.parent if str(path.parent) else Path(".")
+        if not folder.is_dir():
+            raise BadInput(f"{path}: no such folder {str(folder)!r} to save the new level in")
+    opened = open_for_editing(path)
+    if opened.imported:
+        print(f"{opened.source}: imported; Ctrl+S saves the level as {opened.save_path}")
+        for note in opened.notes:
+            print(f"note: {note}")
+    samples = _msaa_samples()
+    if os.environ.get("ARCADE_HEADLESS"):
+        print("error: edit: the editor needs a window on a display, and ARCADE_HEADLESS is set",
+              file=sys.stderr)
+        return 1
+    if not _has_display():
+        print("error: edit: no display to open the window on (DISPLAY is not set)", file=sys.stderr)
+        return 1
+
+    from game.sim import warm_up
+
+    warm_up()  # so that the first F5 does not wait for the kernels
+    try:
+        window = _open_window("Splashbox editor", samples)
+    except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
+        print(f"error: edit: cannot open an OpenGL window: {err}", file=sys.stderr)
+        return 1
+    import arcade
+
+    from game.app.editor import EditorView
+
+    view = EditorView(opened, window=window)
+    try:
+        arcade.run(view)
+    except BaseException:
+        if view.dirty:  # keep the work: the autosave is offered back when the editor reopens
+            view.write_autosave()
+        raise
+    return 0
 
 
 def _picture_size(value, name: str) -> int:
