@@ -300,7 +300,7 @@ def test_play_and_edit_bad_input_is_one_line_and_exit_2(tmp_path, write_level, c
         (["play", str(level), "--replay", str(level)], "not both", None),
         (["play", str(level), "--frames", "0"], "--frames", None),
         (["play", str(level)], "SPLASHBOX_MSAA", "lots"),
-        (["edit", str(level)], "edit: the level editor is not available yet", None),
+        (["edit", str(tmp_path / "missing.tmx")], "no such file", None),
     ]
     for argv, words, msaa in cases:
         if msaa is None:
