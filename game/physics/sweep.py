@@ -419,7 +419,11 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
                 ey = sy
         # a particle that starts or ends inside a collider (spawned there, or squeezed by a
         # body) is pushed out along the nearest surface normal; one squeezed between a body and
-        # a surface facing it slides out of the body along its face
+        # a surface facing it slides out of the body along its face. Both are corrections of
+        # position only: they give the particle no speed and the body no impulse (a squeezed
+        # particle moved a few centimetres in one substep would otherwise fling both)
+        fixed_x = ex
+        fixed_y = ey
         first_k = -1
         first_nx = 0.0
         first_ny = 0.0
@@ -449,9 +453,11 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
             ey += lift * ny
         position[i, 0] = ex
         position[i, 1] = ey
+        previous[i, 0] += ex - fixed_x
+        previous[i, 1] += ey - fixed_y
         hit_body[i] = touched
-        hit_move[i, 0] = target_x - ex
-        hit_move[i, 1] = target_y - ey
+        hit_move[i, 0] = target_x - fixed_x
+        hit_move[i, 1] = target_y - fixed_y
         hit_point[i, 0] = ex
         hit_point[i, 1] = ey
 
