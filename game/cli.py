@@ -13,6 +13,8 @@ import os
 import sys
 import time
 
+MAX_RUN_STEPS = 10_000_000  # steps one `run` may take: --seconds / --dt beyond it is refused
+
 
 class BadInput(Exception):
     """A bad option or file: printed as one line, exit code 2."""
@@ -34,6 +36,23 @@ def _positive(name):
         return value
 
     return parse
+
+
+def _finite(value):
+    """``value`` with every float that is not finite (NaN, infinities) replaced by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+def json_line(data) -> str:
+    """``data`` as one line of strict JSON: a number that is not finite is written as null (bare
+    NaN and Infinity are not JSON)."""
+    return json.dumps(_finite(data), allow_nan=False)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -88,14 +107,17 @@ def _load(args):
     from dataclasses import replace
 
     from game.fluid.presets import SOLVERS
-    from game.level import level_to_dict, load_level, parse_level
+    from game.level import MAX_DURATION, level_to_dict, load_level, parse_level
+    from game.sim import MAX_DT, MIN_DT
 
     limit = int(args.max_particles)
     level = load_level(args.level, max_particles=limit)
     if args.solver is not None and args.solver not in SOLVERS:
         raise BadInput(f"--solver: unknown solver {args.solver!r}, expected one of {', '.join(SOLVERS)}")
-    if args.dt is not None and args.dt > 0.1:
-        raise BadInput(f"--dt: must be at most 0.1 s, got {args.dt}")
+    if args.dt is not None and not MIN_DT <= args.dt <= MAX_DT:
+        raise BadInput(f"--dt: must be between {MIN_DT:g} and {MAX_DT:g} s, got {args.dt:g}")
+    if args.seconds is not None and args.seconds > MAX_DURATION:
+        raise BadInput(f"--seconds: must be at most {MAX_DURATION:g} s (one day), got {args.seconds:g}")
     fluid = level.fluid
     if args.spacing is not None or args.seconds is not None or args.solver is not None:
         # re-validate with the overrides: the particle limit depends on spacing and duration
@@ -116,6 +138,21 @@ def _load(args):
     return level
 
 
+def _step_count(args, level, dt: float | None) -> int:
+    """How many steps the run takes; refused (naming the options) beyond MAX_RUN_STEPS."""
+    from game.level import DEFAULT_SECONDS
+    from game.sim import DEFAULT_DT
+
+    seconds = args.seconds or level.duration or DEFAULT_SECONDS
+    step = dt or DEFAULT_DT
+    steps = round(seconds / step)
+    if steps > MAX_RUN_STEPS:
+        what = "" if args.seconds else " (the level's duration)" if level.duration else " (the default)"
+        raise BadInput(f"--seconds/--dt: {seconds:g} s{what} in steps of {step:g} s is {steps:.3g} steps, "
+                       f"at most {MAX_RUN_STEPS} (a larger --dt or a shorter --seconds)")
+    return steps
+
+
 def _command_run(args) -> int:
     from game.sim import Simulation, warm_up
 
@@ -128,12 +165,11 @@ def _command_run(args) -> int:
         replay = load_replay(args.replay)
         player = Player(replay)
         dt = dt or replay.dt  # the inputs are at step numbers of the replay's step
+    steps = _step_count(args, level, dt)
     compile_start = time.perf_counter()
     compiled = warm_up()
     compile_seconds = time.perf_counter() - compile_start
     sim = Simulation(level, solver=args.solver, dt=dt, spacing=args.spacing)
-    seconds = args.seconds or sim.duration
-    steps = int(round(seconds / sim.dt))
     recorder = _Dump(sim, args.dump_every) if args.dump else None
     if recorder:
         recorder.capture()
@@ -156,7 +192,7 @@ def _command_run(args) -> int:
     if recorder:
         recorder.write(args.dump)
     if args.json:
-        print(json.dumps(summary))
+        print(json_line(summary))
     else:
         _print_summary(summary)
     return 0
@@ -273,12 +309,28 @@ def main(argv=None) -> int:
 
     try:
         args = build_parser().parse_args(argv)
-        return COMMANDS[args.command](args)
+        code = COMMANDS[args.command](args)
+        sys.stdout.flush()  # here, where a closed pipe can still be handled
+        return code
     except (BadInput, LevelError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # the reader went away (`splashbox run ... | head`): stop quietly, as a killed pipeline does
+        _detach_stdout()
+        return 141
+
+
+def _detach_stdout() -> None:
+    """Point stdout at the null device, so the interpreter's last flush finds no closed pipe."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -17,16 +17,30 @@ import platform
 import sys
 from dataclasses import dataclass, field
 
-from game.level import LevelError, level_sha256, load_level, write_atomic
-from game.sim import Input
+from game.level import MAX_FILE_BYTES as LEVEL_MAX_FILE_BYTES
+from game.level import (
+    LevelError,
+    _decode_object,
+    _key_path,
+    _read_limited,
+    _show,
+    _type_name,
+    level_sha256,
+    load_level,
+    write_atomic,
+)
+from game.sim import MAX_DT, MIN_DT, Input
 
 FORMAT = "splashbox.replay/1"
 GOAL_TOLERANCE = 0.02  # --check: a goal fraction may differ by this much on another machine
 WIN_GRACE_SECONDS = 1.0  # --check: a replay recorded as won may win this much later elsewhere
-MAX_FILE_BYTES = 64 * 1024 * 1024
+MAX_FILE_BYTES = LEVEL_MAX_FILE_BYTES  # replay files are read as level files are, with the same bound
+MAX_STEPS = 10_000_000
 EVENT_TYPES = ("grab", "move", "release")
 TOP_KEYS = ("format", "level", "level_sha256", "dt", "steps", "events", "expect")
+EVENT_KEYS = ("step", "type", "point")
 EXPECT_KEYS = ("state_hash", "won", "goals", "platform")
+HEX_DIGITS = "0123456789abcdef"
 
 
 class ReplayError(LevelError):
@@ -60,23 +74,79 @@ class Replay:
 
 def _number(value, source, path, *, integer=False):
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ReplayError(source, path, f"must be a number, got {json.dumps(value)[:40]}")
-    if not math.isfinite(value):
-        raise ReplayError(source, path, f"must be finite, got {value}")
-    if integer and value != int(value):
-        raise ReplayError(source, path, f"must be a whole number, got {value}")
-    return int(value) if integer else float(value)
+        raise ReplayError(source, path, f"must be a number, got {_type_name(value)}")
+    if integer and isinstance(value, int):
+        return value  # any size: the range checks that follow name it
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ReplayError(source, path, "must be a finite number, got a number too large") from None
+    if not math.isfinite(number):
+        raise ReplayError(source, path, f"must be finite, got {_show(value)}")
+    if integer:
+        if number != int(number):
+            raise ReplayError(source, path, f"must be a whole number, got {_show(value)}")
+        return int(number)
+    return number
+
+
+def _object(value, source, path, allowed, what):
+    """``value`` as an object whose keys are all in ``allowed`` (keys shown as level.py shows them)."""
+    if not isinstance(value, dict):
+        raise ReplayError(source, path, f"must be an object, got {_type_name(value)}")
+    for key in getattr(value, "duplicates", ()):
+        raise ReplayError(source, _key_path(path, key), "appears twice in the same object")
+    for key in value:
+        if key not in allowed:
+            raise ReplayError(source, _key_path(path, str(key)), f"unknown key for {what} (it takes {', '.join(allowed)})")
+    return value
+
+
+def _digest(value, source, path):
+    if not (isinstance(value, str) and len(value) == 64 and all(c in HEX_DIGITS for c in value)):
+        raise ReplayError(source, path, f"must be a sha256 digest (64 lowercase hex digits), got {_show(value)}")
+    return value
+
+
+def _expect(value, source) -> dict:
+    """The recorded outcome: ``won`` (true/false), ``goals`` (goal id to a fraction in [0, 1]),
+    ``state_hash`` (a sha256 digest) and ``platform`` (text), each optional."""
+    expect = _object(value, source, "expect", EXPECT_KEYS, "expect")
+    out = {}
+    if "won" in expect:
+        if not isinstance(expect["won"], bool):
+            raise ReplayError(source, "expect.won", f"must be true or false, got {_type_name(expect['won'])}")
+        out["won"] = expect["won"]
+    if "goals" in expect:
+        goals = expect["goals"]
+        if not isinstance(goals, dict):
+            raise ReplayError(source, "expect.goals", f"must be an object of goal id to fraction, got {_type_name(goals)}")
+        for gid in getattr(goals, "duplicates", ()):
+            raise ReplayError(source, _key_path("expect.goals", gid), "appears twice in the same object")
+        fractions = {}
+        for gid, fraction in goals.items():
+            path = _key_path("expect.goals", str(gid))
+            number = _number(fraction, source, path)
+            if not 0.0 <= number <= 1.0:
+                raise ReplayError(source, path, f"must be a fraction in [0, 1], got {_show(fraction)}")
+            fractions[str(gid)] = number
+        out["goals"] = fractions
+    if "state_hash" in expect:
+        out["state_hash"] = _digest(expect["state_hash"], source, "expect.state_hash")
+    if "platform" in expect:
+        if not isinstance(expect["platform"], str):
+            raise ReplayError(source, "expect.platform", f"must be a string, got {_type_name(expect['platform'])}")
+        out["platform"] = expect["platform"]
+    return out
 
 
 def parse_replay(data, source: str = "<replay>") -> Replay:
     """Validate a decoded replay object."""
     if not isinstance(data, dict):
         raise ReplayError(source, "", "a replay must be a JSON object")
-    for key in data:
-        if key not in TOP_KEYS:
-            raise ReplayError(source, key, f"unknown key (expected one of {', '.join(TOP_KEYS)})")
+    _object(data, source, "", TOP_KEYS, "a replay")
     if data.get("format") != FORMAT:
-        raise ReplayError(source, "format", f"must be {FORMAT!r}, got {json.dumps(data.get('format'))}")
+        raise ReplayError(source, "format", f"must be {FORMAT!r}, got {_show(data.get('format'))}")
     for key in ("level", "dt", "steps", "events"):
         if key not in data:
             raise ReplayError(source, key, "missing")
@@ -84,77 +154,83 @@ def parse_replay(data, source: str = "<replay>") -> Replay:
     if not isinstance(level, str) or not level:
         raise ReplayError(source, "level", "must be the path of a level file")
     dt = _number(data["dt"], source, "dt")
-    if not 0.0 < dt <= 0.1:
-        raise ReplayError(source, "dt", f"must be in (0, 0.1] s, got {dt}")
+    if not MIN_DT <= dt <= MAX_DT:
+        raise ReplayError(source, "dt", f"must be in [{MIN_DT:g}, {MAX_DT:g}] s, got {_show(data['dt'])}")
     steps = _number(data["steps"], source, "steps", integer=True)
-    if not 0 <= steps <= 10_000_000:
-        raise ReplayError(source, "steps", f"must be in [0, 10000000], got {steps}")
+    if not 0 <= steps <= MAX_STEPS:
+        raise ReplayError(source, "steps", f"must be in [0, {MAX_STEPS}], got {_show(steps)}")
     sha = data.get("level_sha256")
-    if sha is not None and not (isinstance(sha, str) and len(sha) == 64):
-        raise ReplayError(source, "level_sha256", "must be a 64-character hex digest")
+    if sha is not None:
+        _digest(sha, source, "level_sha256")
     events = data["events"]
     if not isinstance(events, list):
-        raise ReplayError(source, "events", "must be a list")
+        raise ReplayError(source, "events", f"must be a list, got {_type_name(events)}")
     parsed = []
     last = -1
     for k, e in enumerate(events):
         path = f"events[{k}]"
-        if not isinstance(e, dict):
-            raise ReplayError(source, path, "must be an object")
-        for key in e:
-            if key not in ("step", "type", "point"):
-                raise ReplayError(source, f"{path}.{key}", "unknown key")
+        _object(e, source, path, EVENT_KEYS, "an event")
         if "step" not in e or "type" not in e:
             raise ReplayError(source, path, "needs step and type")
         step = _number(e["step"], source, f"{path}.step", integer=True)
         if step < 0 or step >= max(steps, 1):
-            raise ReplayError(source, f"{path}.step", f"must be in [0, {steps}), got {step}")
+            raise ReplayError(source, f"{path}.step", f"must be in [0, {steps}), got {_show(step)}")
         if step < last:
             raise ReplayError(source, f"{path}.step", f"events out of order: {step} after {last}")
         last = step
         kind = e["type"]
         if kind not in EVENT_TYPES:
-            raise ReplayError(source, f"{path}.type", f"must be one of {', '.join(EVENT_TYPES)}, got {kind!r}")
+            raise ReplayError(source, f"{path}.type", f"must be one of {', '.join(EVENT_TYPES)}, got {_show(kind)}")
         point = None
         if kind in ("grab", "move"):
             p = e.get("point")
             if not isinstance(p, list) or len(p) != 2:
-                raise ReplayError(source, f"{path}.point", "must be [x, y]")
+                raise ReplayError(source, f"{path}.point", f"must be [x, y], got {_show(p)}")
             point = (_number(p[0], source, f"{path}.point[0]"), _number(p[1], source, f"{path}.point[1]"))
         elif "point" in e:
             raise ReplayError(source, f"{path}.point", "a release takes no point")
         parsed.append(Event(step, kind, point))
-    expect = data.get("expect", {})
-    if not isinstance(expect, dict):
-        raise ReplayError(source, "expect", "must be an object")
-    for key in expect:
-        if key not in EXPECT_KEYS:
-            raise ReplayError(source, f"expect.{key}", "unknown key")
-    return Replay(level, dt, steps, tuple(parsed), sha, dict(expect), source)
+    expect = _expect(data.get("expect", {}), source)
+    return Replay(level, dt, steps, tuple(parsed), sha, expect, source)
+
+
+def _read(path, source: str) -> bytes:
+    """The file's bytes, read as level files are (level.py's bounded read): at most MAX_FILE_BYTES,
+    whatever the file claims its size is (a pipe or a device claims 0)."""
+    if os.path.isdir(path):
+        raise ReplayError(source, "", "is a directory, not a replay file")
+    try:
+        return _read_limited(path, source)
+    except ReplayError:
+        raise
+    except LevelError as err:
+        raise ReplayError(err.file, err.field, err.message) from None
+
+
+def _decode(data: bytes, source: str):
+    """JSON in UTF-8 (no byte order mark), decoded as level files are, with the replay's wording."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        raise ReplayError(source, "", f"not UTF-8 text: byte 0x{data[err.start]:02x} at line {line}, "
+                          f"column {column}") from None
+    try:
+        return json.loads(text, object_pairs_hook=_decode_object)
+    except json.JSONDecodeError as err:
+        raise ReplayError(source, "", f"not valid JSON: {err.msg} at line {err.lineno} column {err.colno}") from None
+    except RecursionError:
+        raise ReplayError(source, "", "not valid JSON: nested too deeply") from None
+    except ValueError as err:  # e.g. an integer literal of thousands of digits
+        message = str(err).splitlines()[0] if str(err) else "unreadable value"
+        raise ReplayError(source, "", f"not valid JSON: {message}") from None
 
 
 def load_replay(path: str) -> Replay:
     """Read and validate a replay file; every problem is a ReplayError naming the field."""
     source = str(path)
-    try:
-        size = os.path.getsize(path)
-    except OSError:
-        raise ReplayError(source, "", "no such file") from None
-    if size > MAX_FILE_BYTES:
-        raise ReplayError(source, "", f"file too large ({size} bytes, at most {MAX_FILE_BYTES})")
-    try:
-        with open(path, "rb") as fh:
-            text = fh.read().decode("utf-8")
-        data = json.loads(text)
-    except UnicodeDecodeError:
-        raise ReplayError(source, "", "not UTF-8 text") from None
-    except json.JSONDecodeError as err:
-        raise ReplayError(source, "", f"not valid JSON: {err.msg} at line {err.lineno} column {err.colno}") from None
-    except RecursionError:
-        raise ReplayError(source, "", "JSON nested too deeply") from None
-    except OSError as err:
-        raise ReplayError(source, "", f"cannot read: {err.strerror}") from None
-    return parse_replay(data, source)
+    return parse_replay(_decode(_read(path, source), source), source)
 
 
 # -- where the level is -----------------------------------------------------------------------
@@ -173,12 +249,24 @@ def resolve_level(replay: Replay) -> str:
 
 
 def platform_tag() -> str:
-    """What a state hash depends on besides the inputs: OS, CPU, Python and the numeric libraries."""
+    """What a state hash depends on besides the inputs: OS, CPU model, Python and the numeric
+    libraries (numba compiles for the CPU it runs on)."""
     import numba
     import numpy
 
-    return (f"{platform.system()}-{platform.machine()} py{sys.version_info.major}.{sys.version_info.minor} "
-            f"numpy{numpy.__version__} numba{numba.__version__}")
+    return (f"{platform.system()}-{platform.machine()} {_cpu_model()} py{sys.version_info.major}."
+            f"{sys.version_info.minor} numpy{numpy.__version__} numba{numba.__version__}")
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return "cpu:" + "_".join(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return "cpu:" + (platform.processor() or "unknown").replace(" ", "_")
 
 
 # -- recording --------------------------------------------------------------------------------
@@ -413,7 +501,9 @@ def run_replay_command(args) -> int:
     summary["check"] = {"ok": not differences, "differences": differences, "state_hash_compared": compared,
                         "level_changed": changed}
     if args.json:
-        print(json.dumps(summary))
+        from game.cli import json_line
+
+        print(json_line(summary))
     else:
         print(f"{source}: {summary['steps']} steps of {summary['level']}, won: {summary['won']}")
         for g in summary["goals"]:

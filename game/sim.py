@@ -40,13 +40,16 @@ from game.fluid.presets import parameter_table, resolve_params
 from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
 from game.physics.colliders import ColliderSet
 from game.physics.sweep import deepest_overlap, find_contacts, sweep_particles, transforms_array
-from game.physics.world import World
+from game.physics.world import WALL_THICKNESS, World
 
 DEFAULT_DT = 1.0 / 120.0
 WATER_DENSITY = 1000.0  # kg/m^2 (2-D)
 PARTICLE_RADIUS = 0.3  # of the spacing: the disc the sweep keeps off the walls
 SKIN = 1e-5  # m left between a clamped particle and the surface
 MAX_CFL_SUBSTEPS = 64
+MIN_DT = 1e-5  # s: the shortest fixed step a Simulation takes (1/dt scales every velocity)
+MAX_DT = 0.1  # s: the longest
+FAR_MARGIN = 1.0e6  # m beyond the world: a particle or body farther out has run away (removed, counted)
 
 SOLVERS = {"clavet": ClavetSolver, "pbf": PBFSolver}
 
@@ -108,6 +111,44 @@ def finite_mask(position, velocity, count, keep):
 
 
 @nb.njit(cache=True)
+def screen(position, previous, velocity, count, lo_x, lo_y, hi_x, hi_y, keep):
+    """Find the particles that must go: a position or velocity that is not finite, or a position
+    outside the rectangle (the far box around the world). ``keep[i]`` is True on entry for the
+    particles still to be checked; it turns False for each one found, and that particle is put
+    back at its previous position at rest, so the kernels still to run this substep see a harmless
+    particle (never a NaN or a coordinate that overflows a cell index). Returns (non-finite, far).
+    """
+    bad = 0
+    far = 0
+    for i in range(count):
+        if not keep[i]:
+            continue
+        x = position[i, 0]
+        y = position[i, 1]
+        finite = (np.isfinite(x) and np.isfinite(y)
+                  and np.isfinite(velocity[i, 0]) and np.isfinite(velocity[i, 1]))
+        if finite and lo_x <= x <= hi_x and lo_y <= y <= hi_y:
+            continue
+        keep[i] = False
+        if finite:
+            far += 1
+        else:
+            bad += 1
+        px = previous[i, 0]
+        py = previous[i, 1]
+        if not (np.isfinite(px) and np.isfinite(py) and lo_x <= px <= hi_x and lo_y <= py <= hi_y):
+            px = lo_x
+            py = lo_y
+            previous[i, 0] = px
+            previous[i, 1] = py
+        position[i, 0] = px
+        position[i, 1] = py
+        velocity[i, 0] = 0.0
+        velocity[i, 1] = 0.0
+    return bad, far
+
+
+@nb.njit(cache=True)
 def outside_mask(position, count, lo_x, lo_y, hi_x, hi_y, keep):
     """keep[i] &= particle inside the rectangle; returns how many are outside."""
     out = 0
@@ -148,7 +189,7 @@ def count_in_rect(position, count, lo_x, lo_y, hi_x, hi_y):
 
 @nb.njit(cache=True)
 def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contact_push, contact_point,
-                  shape_body, hit_body, hit_move, hit_point, body_center, impulse):
+                  shape_body, hit_body, hit_move, hit_point, body_center, impulse, keep):
     """Sum, in particle order, what the fluid gave each moving body this substep (step 9).
 
     A wall push that moved a particle by d gave it momentum m d / dt: the body gets the
@@ -166,6 +207,8 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
             jy = -scale * contact_push[i, k, 1]
             rx = contact_point[i, k, 0] - body_center[q, 0]
             ry = contact_point[i, k, 1] - body_center[q, 1]
+            if not (np.isfinite(jx) and np.isfinite(jy) and np.isfinite(rx) and np.isfinite(ry)):
+                continue
             impulse[q, 0] += jx
             impulse[q, 1] += jy
             impulse[q, 2] += rx * jy - ry * jx
@@ -175,6 +218,8 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
             jy = scale * hit_move[i, 1]
             rx = hit_point[i, 0] - body_center[q, 0]
             ry = hit_point[i, 1] - body_center[q, 1]
+            if not (np.isfinite(jx) and np.isfinite(jy) and np.isfinite(rx) and np.isfinite(ry)):
+                continue
             impulse[q, 0] += jx
             impulse[q, 1] += jy
             impulse[q, 2] += rx * jy - ry * jx
@@ -212,6 +257,8 @@ class Simulation:
         overrides = {k: v for k, v in fluid.params_dict().items() if k in table}
         self.params = resolve_params(self.solver_name, fluid.preset, overrides)
         self.dt = float(dt or DEFAULT_DT)
+        if not MIN_DT <= self.dt <= MAX_DT:
+            raise ValueError(f"dt must be in [{MIN_DT:g}, {MAX_DT:g}] s, got {self.dt!r}")
         self.fluid = SOLVERS[self.solver_name](self.spacing, self.params)
         h = self.fluid.kernel_radius
         self.kernel_radius = h
@@ -222,6 +269,11 @@ class Simulation:
         self.world = World(level)
         width, height = level.world.size
         margin = 2.0 * h
+        # the far boxes: a particle or body that leaves its box has run away (removed and counted).
+        # A particle beyond the outer faces of a closed world's walls can never come back.
+        reach = WALL_THICKNESS + margin if level.world.bounds == "closed" else FAR_MARGIN
+        self.far_box = (-reach, -reach, width + reach, height + reach)
+        self.body_far_box = (-FAR_MARGIN, -FAR_MARGIN, width + FAR_MARGIN, height + FAR_MARGIN)
         lower, upper = (-margin, -margin), (width + margin, height + margin)
         self.grid = Grid(lower, upper, h)
         shapes = [(shape, -1, group) for shape, group in self.world.static_shapes]
@@ -244,8 +296,11 @@ class Simulation:
         self.emitted = 0
         self.drained = 0
         self.nonfinite = 0
+        self.runaway = 0  # particles removed outside the far box (escaped in a closed world, drained in an open one)
+        self.lost_bodies: list[str] = []  # ids of bodies taken out of the world: non-finite or outside the far box
         self.substeps_used = 0
         self.cfl_limited_steps = 0
+        self.cfl_capped_steps = 0  # steps where even MAX_CFL_SUBSTEPS did not meet the CFL limit
         self.won = False
         self.won_step: int | None = None
         self._inputs: list[Input] = []
@@ -386,18 +441,58 @@ class Simulation:
         self.body_previous = transforms_array([b.body for b in world.bodies])
         world.drive_kinematic(t, dt)
         world.space.step(dt)
+        self._guard_bodies()
         self.body_current = transforms_array([b.body for b in world.bodies])
+
+    def _guard_bodies(self) -> None:
+        """Take out of the world every body whose state is no longer finite or that has left the
+        far box (flung away by a huge impulse): it would poison the particles near it and pymunk.
+        It is counted (``bodies_lost``), left at its last sound pose at rest, and no longer
+        collides with anything."""
+        lo_x, lo_y, hi_x, hi_y = self.body_far_box
+        for q, entry in enumerate(self.world.bodies):
+            b = entry.body
+            x, y = b.position
+            state = (x, y, b.angle, b.velocity.x, b.velocity.y, b.angular_velocity)
+            if all(math.isfinite(v) for v in state) and lo_x <= x <= hi_x and lo_y <= y <= hi_y:
+                continue
+            if entry.id in self.lost_bodies:
+                continue
+            self._lose_body(q)
+
+    def _lose_body(self, q: int) -> None:
+        world = self.world
+        entry = world.bodies[q]
+        if world.held is entry:
+            world.release()
+        body = entry.body
+        if body.space is not None:
+            world.space.remove(body, *entry.shapes)
+        x, y, angle = (float(v) for v in self.body_previous[q, :3])
+        if not all(math.isfinite(v) for v in (x, y, angle)):
+            x, y, angle = self.body_far_box[0], self.body_far_box[1], 0.0
+        body.position = (x, y)
+        body.angle = angle
+        body.velocity = (0.0, 0.0)
+        body.angular_velocity = 0.0
+        c = self.colliders
+        c.moving = c.moving[c.body[c.moving] != q]
+        self.lost_bodies.append(entry.id)
 
     def _substeps(self) -> int:
         base = int(self.params["substeps"])
         n = self.particles.count
         if n == 0:
             return base
-        vmax = fastest(self.particles.velocity, n) + abs(self.gravity[1]) * self.dt
+        vmax = fastest(self.particles.velocity, n) + math.hypot(*self.gravity) * self.dt
         limit = self.params["cfl"] * self.kernel_radius
-        needed = int(math.ceil(vmax * self.dt / limit)) if limit > 0 else base
+        ratio = vmax * self.dt / limit if limit > 0 else 0.0
+        # a speed that is huge, infinite or NaN asks for the most substeps there are
+        needed = int(math.ceil(ratio)) if ratio <= MAX_CFL_SUBSTEPS else MAX_CFL_SUBSTEPS + 1
         if needed > base:
             self.cfl_limited_steps += 1
+        if needed > MAX_CFL_SUBSTEPS:
+            self.cfl_capped_steps += 1
         count = min(max(base, needed), MAX_CFL_SUBSTEPS)
         self.substeps_used = max(self.substeps_used, count)
         return count
@@ -410,6 +505,14 @@ class Simulation:
         c = self.colliders
         previous, current = self.body_previous, self.body_current
         predict(p.position, p.previous, p.velocity, n, self.gravity[0], self.gravity[1], dt)
+        # a particle the prediction made non-finite or flung out of the far box goes before the grid
+        keep = self.keep
+        keep[:n] = True
+        if self._screen(keep, n):
+            p.keep(keep)
+            n = p.count
+            if n == 0:
+                return
         self.grid.sort(p)
         contacts = self.contacts
         find_contacts(
@@ -420,6 +523,10 @@ class Simulation:
         )
         self.fluid.relax(p, self.grid, contacts, dt, self.awake)
         self.peak_density_error = max(self.peak_density_error, self.fluid.max_density_error)
+        # one the relaxation made non-finite stays in place, at rest, until the end of the substep
+        # (the grid and the contacts are indexed by slot), and is removed then
+        keep[:n] = True
+        doomed = self._screen(keep, n)
         sweep_particles(
             p.position, p.previous, n, self.particle_radius, SKIN, self.params["friction"],
             c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.body, c.friction,
@@ -431,18 +538,27 @@ class Simulation:
         if self.has_bodies:
             body_impulses(
                 n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, contacts.point, c.body,
-                self.hit_body, self.hit_move, self.hit_point, current, self.impulse,
+                self.hit_body, self.hit_move, self.hit_point, current, self.impulse, keep,
             )
         # a particle that became non-finite is removed before it can poison the grid
-        bad = finite_mask(p.position, p.velocity, n, self.keep)
-        if bad:
-            self.nonfinite += bad
-            p.keep(self.keep)
+        if self._screen(keep, n) + doomed:
+            p.keep(keep)
+
+    def _screen(self, keep: np.ndarray, n: int) -> int:
+        """Run ``screen`` over the first ``n`` particles and count what it found; returns how many."""
+        p = self.particles
+        bad, far = screen(p.position, p.previous, p.velocity, n, *self.far_box, keep)
+        self.nonfinite += bad
+        if far and self.level.world.bounds == "open":
+            self.drained += far
+        else:
+            self.runaway += far
+        return bad + far
 
     def _apply_body_impulses(self) -> None:
         for q, entry in enumerate(self.world.bodies):
             body = entry.body
-            if body.body_type != body.DYNAMIC:
+            if body.body_type != body.DYNAMIC or body.space is None:  # a lost body takes no impulse
                 continue
             jx, jy, torque = self.impulse[q]
             body.velocity = (body.velocity.x + jx / body.mass, body.velocity.y + jy / body.mass)
@@ -486,11 +602,13 @@ class Simulation:
                 on_step(self)
 
     def escaped(self) -> int:
-        """Particles outside a closed world or deeper than half their radius inside a solid."""
+        """Particles outside a closed world or deeper than half their radius inside a solid, and those
+        of a closed world removed for running out of the far box."""
         p = self.particles
         n = p.count
+        runaway = self.runaway if self.level.world.bounds == "closed" else 0
         if n == 0:
-            return 0
+            return runaway
         c = self.colliders
         out = 0
         if self.level.world.bounds == "closed":
@@ -502,7 +620,7 @@ class Simulation:
             c.vertex_count, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
             c.nx, c.ny, c.moving, self.body_current,
         )
-        return out + inside
+        return out + inside + runaway
 
     def kinetic_energy(self) -> float:
         """Kinetic energy of the fluid per unit mass (J/kg), in a fixed order."""
@@ -573,6 +691,9 @@ class Simulation:
             "peak_density_error": self.peak_density_error,
             "max_substeps": self.substeps_used,
             "cfl_limited_steps": self.cfl_limited_steps,
+            "cfl_capped_steps": self.cfl_capped_steps,
+            "runaway": self.runaway,
+            "bodies_lost": list(self.lost_bodies),
         }
 
     def meta(self) -> str:
@@ -590,10 +711,11 @@ def _dispatchers():
     import game.fluid.clavet
     import game.fluid.grid
     import game.fluid.kernels
+    import game.fluid.pbf
     import game.physics.sweep
     import game.sim
 
-    modules = (game.fluid.boundary, game.fluid.clavet, game.fluid.grid, game.fluid.kernels,
+    modules = (game.fluid.boundary, game.fluid.clavet, game.fluid.grid, game.fluid.kernels, game.fluid.pbf,
                game.physics.sweep, game.sim)
     seen = []
     for module in modules:
@@ -603,9 +725,10 @@ def _dispatchers():
     return seen
 
 
-def warm_up() -> int:
-    """Compile (or load from numba's cache) every kernel on a tiny scene; returns how many kernel
-    signatures had to be compiled in this process (0 when the cache served them all)."""
+def warm_up(solvers=None) -> int:
+    """Compile (or load from numba's cache) the kernels of ``solvers`` (default: all) on a tiny
+    scene; returns how many kernel signatures had to be compiled in this process (0 when the cache
+    served them all)."""
     from game.level import parse_level
 
     level = parse_level({
@@ -626,7 +749,8 @@ def warm_up() -> int:
         "zones": [{"kind": "drain", "min": [0.55, 0.0], "max": [0.6, 0.05]},
                   {"kind": "goal", "min": [0.0, 0.0], "max": [0.3, 0.2], "target": 0.5}],
     }, "<warm-up>")
-    sim = Simulation(level)
-    sim.run(2 * sim.dt)
-    sim.summary()
+    for solver in solvers or SOLVERS:
+        sim = Simulation(level, solver=solver)
+        sim.run(2 * sim.dt)
+        sim.summary()
     return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())

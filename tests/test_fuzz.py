@@ -939,7 +939,6 @@ def _replay_error(call: Callable[[], object]) -> ReplayError | None:
     return None
 
 
-@pytest.mark.xfail(strict=True, reason="game/replay.py pastes an unknown key raw into the error's field")
 @pytest.mark.parametrize("key", ["bad\u2028key\nhere", "", "0", "x y"])
 @pytest.mark.parametrize("where", ["top", "event", "expect"])
 def test_replay_odd_unknown_key_is_named_on_one_line(where: str, key: str) -> None:
@@ -949,7 +948,6 @@ def test_replay_odd_unknown_key_is_named_on_one_line(where: str, key: str) -> No
     assert isinstance(err, ReplayError)
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError, reason="game/replay.py: math.isfinite on a huge int")
 @pytest.mark.parametrize("field", ["dt", "steps", "point"])
 def test_replay_integer_beyond_the_float_range_is_refused(field: str) -> None:
     data = copy.deepcopy(REPLAY_SEED)
@@ -960,7 +958,6 @@ def test_replay_integer_beyond_the_float_range_is_refused(field: str) -> None:
     assert isinstance(check_parse_replay(data), ReplayError)
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="game/replay.py: json.loads ValueError not caught")
 def test_replay_integer_literal_of_5000_digits_is_refused(fuzz_dir: Path) -> None:
     path = fuzz_dir / "digits-replay.json"
     path.write_text(json.dumps(REPLAY_SEED).replace('"steps": 120', '"steps": 1' + "0" * 5000))
@@ -968,11 +965,6 @@ def test_replay_integer_literal_of_5000_digits_is_refused(fuzz_dir: Path) -> Non
         load_replay(str(path))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=(AttributeError, TypeError, ValueError),
-    reason="game/replay.py does not check expect: compare() raises after the whole run",
-)
 @pytest.mark.parametrize(
     "expect",
     [{"goals": [0.5]}, {"goals": {"spill": "most"}}, {"goals": {"spill": None}},
@@ -989,7 +981,6 @@ def test_replay_expect_that_parses_can_be_compared(expect: dict, monkeypatch: py
     compare(replay, summary)
 
 
-@pytest.mark.xfail(strict=True, reason="game/replay.py reads a pipe or device to its end, past MAX_FILE_BYTES")
 def test_an_endless_replay_pipe_is_read_only_up_to_the_limit(fuzz_dir: Path) -> None:
     path = fuzz_dir / "pipe-replay.json"
     os.mkfifo(path)

@@ -1,0 +1,238 @@
+"""Stability: every scene of the quick stress suite (``splashbox bench stress --quick``), and the
+simulation's and the command line's own guards against values that would break them.
+
+A quick scene must end with no NaN, nothing escaped (outside the closed world, inside a solid or
+past a wall), no body lost or out of the world, its speed within bound, and in the still tank no
+energy gained. Scenes that fail today are marked ``xfail(strict=True)`` with the reason: they are
+bugs to fix, kept as reproductions (docs/stability.md lists them); a fix makes them pass and the
+marker must then go.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from conftest import run_cli  # noqa: E402
+
+from game.bench import stress  # noqa: E402
+from game.level import parse_level  # noqa: E402
+from game.sim import MAX_CFL_SUBSTEPS, Simulation  # noqa: E402
+
+QUICK = {scene.name: scene for scene in stress.scenes(quick=True)}
+
+SEAM = ("water passes the apex of a concave static polygon and crosses the solid along the seam "
+        "between its convex pieces (game/physics: sweep and contacts treat each piece alone)")
+KNOWN_FAILURES = {
+    "corner jet 5 m/s": SEAM,
+    "corner jet 20 m/s": SEAM,
+    "corner jet 50 m/s": SEAM,
+    "jet 50 m/s emitted 0.3 m from a wall": (
+        "a stream places the particles it emits in a step up to speed x dt along its path without a "
+        "sweep (game/sim.py _emit): 0.42 m at 50 m/s and 1/120 s puts them beyond a wall 0.3 m away"),
+    "light body (50) held under": (
+        "the fluid's impulse on a light body held under water alternates in sign between substeps and "
+        "grows (explicit coupling, body mass 0.5 kg against 0.4 kg particles): the body is flung out "
+        "and the water with it (game/physics coupling)"),
+}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """The scenes are small: on a busy machine the kernels' threads cost more than they give. The
+    results are the same bits whatever the thread count (the kernels only gather)."""
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(previous)
+
+
+def _params(names):
+    return [pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[name]))
+            if name in KNOWN_FAILURES else name for name in names]
+
+
+def test_the_known_failures_are_scenes_of_the_quick_suite() -> None:
+    assert set(KNOWN_FAILURES) <= set(QUICK)
+
+
+@pytest.mark.parametrize("name", _params(QUICK))
+def test_quick_scene(name: str) -> None:
+    scene = QUICK[name]
+    r = stress.run_scene(scene)
+    assert r["steps"] == round(scene.seconds / scene.dt) and r["emitted"] > 0
+    assert r["nan"] == 0, r
+    assert r["escaped"] == 0, r
+    assert r["bodies_lost"] == 0 and r["bodies_out"] == 0, r
+    if r["speed_bound"] is not None:
+        assert r["max_speed"] <= r["speed_bound"], r
+    if scene.settle:
+        assert r["energy_drift"] is not None and r["energy_drift"] <= 0.0, r
+    assert r["ok"], r["failures"]
+
+
+def test_the_dt_sweep_substeps_large_steps_and_says_so() -> None:
+    r = stress.run_scene(QUICK["dambreak dt=1/30"])
+    assert r["max_substeps"] > 4 and r["cfl_limited_steps"] > 0, r
+
+
+def test_water_past_a_wall_fails_a_scene() -> None:
+    """The leak check can fail: a half-plane the dam break surely floods counts as past a wall."""
+    scene = replace(QUICK["dambreak dt=1/120"], seconds=0.5, forbidden=stress.Forbidden(1.0, 0.0, 0.3))
+    r = stress.run_scene(scene)
+    assert r["leaked"] > 0 and r["escaped"] >= r["leaked"] and not r["ok"]
+    assert "through the wall" in r["failures"]
+
+
+def test_the_suite_writes_its_report(tmp_path: Path) -> None:
+    only = {"still tank dt=1/30", "spawned inside a static box"}
+    outcome = stress.run(quick=True, out=str(tmp_path), only=only)
+    folder = tmp_path / "stress"
+    data = json.loads((folder / "results.json").read_text())
+    assert {r["scene"] for r in data["runs"]} == only and data["quick"] is True
+    assert outcome["exit"] == 0 and outcome["summary"]["passed"] == 2 and outcome["summary"]["failed"] == []
+    text = (folder / "results.md").read_text()
+    assert "| still tank dt=1/30 |" in text and "still-tank-energy.png" in text
+    assert (folder / "still-tank-energy.png").stat().st_size > 1000
+    json.dumps(outcome["summary"], allow_nan=False)
+
+
+def test_a_failing_scene_makes_the_suite_exit_1(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    leaky = replace(QUICK["dambreak dt=1/120"], name="flooded", seconds=0.5, forbidden=stress.Forbidden(1.0, 0.0, 0.3))
+    monkeypatch.setattr(stress, "scenes", lambda quick: [leaky])
+    outcome = stress.run(quick=True, out=str(tmp_path))
+    assert outcome["exit"] == 1 and outcome["summary"]["failed"] == ["flooded"]
+    assert "FAIL" in (tmp_path / "stress" / "results.md").read_text()
+
+
+# -- the simulation guards itself -------------------------------------------------------------------
+
+
+SMALL = {"format": "splashbox.level/1", "world": {"size": [0.4, 0.4]}, "fluid": {"spacing": 0.04},
+         "emitters": [{"kind": "block", "min": [0, 0], "max": [0.2, 0.2]}]}
+
+
+def _with_gravity(gx: float, gy: float):
+    level = parse_level(SMALL)
+    return replace(level, world=replace(level.world, gravity=(gx, gy)))
+
+
+GRAVITY_SCRIPT = """
+import json, sys
+sys.path.insert(0, {root!r})
+from dataclasses import replace
+from game.level import parse_level
+from game.sim import Simulation
+level = parse_level(json.loads({level!r}))
+level = replace(level, world=replace(level.world, gravity=(float({gx!r}), float({gy!r}))))
+sim = Simulation(level)
+sim.run(0.05)
+s = sim.summary()
+print(json.dumps({{k: s[k] for k in ("particles", "emitted", "nan", "escaped", "runaway", "max_substeps",
+                                      "cfl_capped_steps")}}))
+"""
+
+
+@pytest.mark.parametrize("gx, gy", [(0.0, -1e300), (1e300, -1e300), (float("nan"), 0.0), (0.0, float("inf"))])
+def test_gravity_beyond_any_level_is_survived(gx: float, gy: float) -> None:
+    """The level loader refuses |g| > 1000, but a Simulation built in code must not crash (this once
+    overflowed the substep count, or crashed the process in the collider queries): every particle
+    is removed and counted, as NaN or as run away (escaped)."""
+    script = GRAVITY_SCRIPT.format(root=str(ROOT), level=json.dumps(SMALL), gx=str(gx), gy=str(gy))
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          env=os.environ | {"NUMBA_NUM_THREADS": "1"})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    s = json.loads(proc.stdout)
+    assert s["particles"] == 0 and s["nan"] + s["escaped"] == s["emitted"] == 25, s
+    assert s["max_substeps"] == MAX_CFL_SUBSTEPS and s["cfl_capped_steps"] >= 1, s
+
+
+def test_a_particle_that_turns_non_finite_is_removed_and_counted() -> None:
+    sim = Simulation(parse_level(SMALL))
+    sim.run(0.02)
+    p = sim.particles
+    p.velocity[3] = (math.nan, 0.0)
+    p.position[7] = (math.inf, 0.1)
+    p.velocity[11] = (1e300, 0.0)  # finite, but flung out of the far box in one substep
+    sim.step()
+    s = sim.summary()
+    assert s["particles"] == 22 and s["nan"] == 2 and s["runaway"] == 1 and s["escaped"] == 1, s
+    assert np.isfinite(p.position[: p.count]).all() and np.isfinite(p.velocity[: p.count]).all()
+
+
+BODY = SMALL | {"colliders": [{"kind": "box", "center": [0.3, 0.3], "size": [0.06, 0.06], "body": "dynamic",
+                              "density": 500, "id": "crate"}]}
+
+
+@pytest.mark.parametrize("what, value", [("position", 1e17), ("position", math.nan), ("velocity", math.inf),
+                                         ("velocity", 1e17)])
+def test_a_body_flung_away_is_taken_out_and_reported(what: str, value: float) -> None:
+    from game.cli import json_line
+
+    sim = Simulation(parse_level(BODY))
+    sim.run(0.05)
+    sim.grab((0.3, 0.3))
+    sim.step()
+    setattr(sim.world.bodies[0].body, what, (value, value))
+    sim.run(0.05)
+    s = sim.summary()
+    assert s["bodies_lost"] == ["crate"] and sim.world.held is None
+    assert s["nan"] == 0 and s["particles"] == 25, s
+    body = s["bodies"][0]
+    assert all(math.isfinite(v) for v in (*body["position"], body["angle"], *body["velocity"])), body
+    json.loads(json_line(s))
+
+
+def test_a_step_below_the_bounds_is_refused() -> None:
+    with pytest.raises(ValueError, match="dt must be in"):
+        Simulation(parse_level(SMALL), dt=1e-300)
+
+
+def test_json_line_writes_null_for_what_is_not_finite() -> None:
+    from game.cli import json_line
+
+    text = json_line({"a": math.nan, "b": [1.0, math.inf, -math.inf], "c": {"d": 2}, "e": "x"})
+    assert json.loads(text) == {"a": None, "b": [1.0, None, None], "c": {"d": 2}, "e": "x"}
+
+
+# -- the command line ---------------------------------------------------------------------------------
+
+
+LEVEL = ROOT / "levels" / "01-vessels.json"
+
+
+@pytest.mark.parametrize(
+    "options, start",
+    [
+        (["--seconds", "0.01", "--dt", "1e-300"], "error: --dt: must be between 1e-05 and 0.1 s, got 1e-300"),
+        (["--seconds", "1e308"], "error: --seconds: must be at most 86400 s (one day), got 1e+308"),
+        (["--seconds", "101", "--dt", "1e-5"], "error: --seconds/--dt: 101 s in steps of 1e-05 s is 1.01e+07 steps"),
+        (["--seconds", "86400"], "error: --seconds/--dt: 86400 s in steps of 0.00833333 s"),
+    ],
+)
+def test_run_refuses_a_run_that_would_not_end(options: list[str], start: str) -> None:
+    proc = run_cli("run", LEVEL, *options, timeout=120)
+    assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+    assert proc.stderr.splitlines() == [proc.stderr.strip()] and proc.stderr.startswith(start), proc.stderr
+
+
+def test_a_closed_pipe_ends_run_quietly() -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "game", "run", str(LEVEL), "--seconds", "0.02", "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+                            env=os.environ | {"PYTHONPATH": str(ROOT), "NUMBA_NUM_THREADS": "1"})
+    proc.stdout.close()  # the reader is gone before the summary is written
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=300) == 141 and stderr == "", stderr
