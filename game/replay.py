@@ -98,7 +98,8 @@ def _object(value, source, path, allowed, what):
         raise ReplayError(source, _key_path(path, key), "appears twice in the same object")
     for key in value:
         if key not in allowed:
-            raise ReplayError(source, _key_path(path, str(key)), f"unknown key for {what} (it takes {', '.join(allowed)})")
+            message = f"unknown key for {what} (it takes {', '.join(allowed)})"
+            raise ReplayError(source, _key_path(path, str(key)), message)
     return value
 
 
@@ -120,7 +121,8 @@ def _expect(value, source) -> dict:
     if "goals" in expect:
         goals = expect["goals"]
         if not isinstance(goals, dict):
-            raise ReplayError(source, "expect.goals", f"must be an object of goal id to fraction, got {_type_name(goals)}")
+            raise ReplayError(source, "expect.goals",
+                              f"must be an object of goal id to fraction, got {_type_name(goals)}")
         for gid in getattr(goals, "duplicates", ()):
             raise ReplayError(source, _key_path("expect.goals", gid), "appears twice in the same object")
         fractions = {}

@@ -43,6 +43,13 @@ KNOWN_FAILURES = {
     "jet 50 m/s emitted 0.3 m from a wall": (
         "a stream places the particles it emits in a step up to speed x dt along its path without a "
         "sweep (game/sim.py _emit): 0.42 m at 50 m/s and 1/120 s puts them beyond a wall 0.3 m away"),
+    "still tank dt=1/10": (
+        "at the largest step a level may take (0.1 s) a tank 20 particles deep never comes to rest: "
+        "its kinetic energy stays near 0.05 J/kg (1e-4 at 1/120 s) and grows 16 % over 4 s (game/fluid)"),
+    "soak 5 s on 04-crate": (
+        "at t = 1.99 s a particle squeezed between the sliding crate and the floor is pushed 1.9 mm into "
+        "the floor for one step: outside the closed world, which escaped() counts with no tolerance "
+        "(inside a solid it allows half a radius) (game/physics sweep)"),
     "light body (50) held under": (
         "the fluid's impulse on a light body held under water alternates in sign between substeps and "
         "grows (explicit coupling, body mass 0.5 kg against 0.4 kg particles): the body is flung out "
@@ -98,14 +105,14 @@ def test_water_past_a_wall_fails_a_scene() -> None:
 
 
 def test_the_suite_writes_its_report(tmp_path: Path) -> None:
-    only = {"still tank dt=1/30", "spawned inside a static box"}
+    only = {"still tank dt=1/120 (small)", "spawned inside a static box"}
     outcome = stress.run(quick=True, out=str(tmp_path), only=only)
     folder = tmp_path / "stress"
     data = json.loads((folder / "results.json").read_text())
     assert {r["scene"] for r in data["runs"]} == only and data["quick"] is True
     assert outcome["exit"] == 0 and outcome["summary"]["passed"] == 2 and outcome["summary"]["failed"] == []
     text = (folder / "results.md").read_text()
-    assert "| still tank dt=1/30 |" in text and "still-tank-energy.png" in text
+    assert "| still tank dt=1/120 (small) |" in text and "still-tank-energy.png" in text
     assert (folder / "still-tank-energy.png").stat().st_size > 1000
     json.dumps(outcome["summary"], allow_nan=False)
 

@@ -5,9 +5,9 @@ sometimes with player inputs (grab, move, release at step numbers) and with a pl
 can never be (beyond a thin wall, past the apex of a corner). A run reports:
 
 - ``nan``: particles that became non-finite (the simulation removes and counts them);
-- ``escaped``: the largest number, over the sampled steps, of particles outside the closed world or
-  inside a solid (``Simulation.escaped``) plus ``leaked``, those found where the scene's walls
-  forbid;
+- ``escaped``: the largest number, after any step, of particles outside the closed world or inside
+  a solid (``Simulation.escaped``), plus ``leaked``: the most found at once where the scene's
+  walls forbid;
 - ``peak_density_error``: the largest relative compression the solver saw (``ρ/ρ0 - 1``);
 - ``max_speed``: the largest particle speed seen at any step, against the scene's ``speed_bound``
   (three times the fastest thing the scene drives, jet, paddle or drag, plus the free-fall speed
@@ -16,7 +16,8 @@ can never be (beyond a thin wall, past the apex of a corner). A run reports:
   of the measuring window, against its average over the first quarter, minus one; a still tank
   must not gain energy;
 - ``bodies_lost`` / ``bodies_out``: bodies the simulation took out (non-finite or flung away) and
-  bodies whose centre left the closed world;
+  the most bodies whose centre was outside the closed world after a step;
+- ``first_failure_time``: the simulated time of the first step that broke one of the rules below;
 - ``max_substeps``, ``cfl_limited_steps``, ``cfl_capped_steps``: how the CFL limit substepped.
 
 A run passes when nan, escaped, bodies lost and out are 0, the speed is within its bound and (the
@@ -38,7 +39,6 @@ from game.bench.report import Progress, machine, markdown_table, suite_folder, w
 
 LEVELS = Path(__file__).resolve().parent.parent.parent / "levels"
 G = 9.81
-SAMPLE_EVERY = 4  # steps between escape counts (also taken at the last step)
 WALL_RADIUS = 0.002  # m: the thin walls the jets hit
 JET_SPEEDS = (5.0, 20.0, 50.0)  # m/s
 JET_ANGLES = (0, 20, 40, 60, 80)
@@ -111,17 +111,17 @@ def dt_scenes(quick: bool) -> list[Scene]:
 
 
 def tank_scenes(quick: bool) -> list[Scene]:
-    """A closed still tank: after settling, its kinetic energy must not grow, at every step size."""
-    if quick:
-        world, spacing, depth, settle, window, dts = (0.6, 0.4), 0.02, 0.2, 1.0, 1.0, (1 / 120, 1 / 30)
-    else:
-        world, spacing, depth, settle, window, dts = (1.0, 0.6), 0.015, 0.3, 2.0, 4.0, FULL_DTS
-    out = []
-    for dt in dts:
+    """A closed still tank (1 m wide, 0.3 m of water, 20 particles deep): after settling for 2 s,
+    its kinetic energy must not grow over 4 s, at every step size. The quick suite runs it at the
+    two largest steps, and a small shallow tank at the default step."""
+    def tank(dt, world, spacing, depth, settle, window):
         level = _level(world, spacing, [_block(0.0, 0.0, world[0], depth)], name="still tank")
-        out.append(Scene(f"still tank dt={_fmt_dt(dt)}", "tank", "water at rest in a closed tank", level,
-                         settle + window, dt, settle=settle))
-    return out
+        return Scene(f"still tank dt={_fmt_dt(dt)}" + (" (small)" if spacing > 0.015 else ""), "tank",
+                     f"water at rest in a closed {world[0]:g} x {world[1]:g} m tank, {depth:g} m deep", level,
+                     settle + window, dt, settle=settle)
+
+    deep = [tank(dt, (1.0, 0.6), 0.015, 0.3, 2.0, 4.0) for dt in ((1 / 20, 1 / 10) if quick else FULL_DTS)]
+    return ([tank(1 / 120, (0.6, 0.4), 0.02, 0.2, 1.0, 1.0)] if quick else []) + deep
 
 
 def jet_scenes(quick: bool) -> list[Scene]:
@@ -223,7 +223,8 @@ def drag_scenes(quick: bool) -> list[Scene]:
     top = depth + 0.6 * size + 0.02
     low = 0.6 * size + 0.01
     level = _level(world, spacing, [_block(0.0, 0.0, w, depth)], [
-        {"kind": "box", "center": [0.15, top], "size": [size, size], "body": "dynamic", "density": 1500.0, "id": "drag"},
+        {"kind": "box", "center": [0.15, top], "size": [size, size], "body": "dynamic", "density": 1500.0,
+         "id": "drag"},
     ], name="drag through a pile")
     path = [(0.05, 0.15, top), (0.25, 0.15, low)]
     t = 0.25
@@ -394,34 +395,37 @@ def run_scene(scene: Scene) -> dict:
     steps = int(round(scene.seconds / sim.dt))
     width, height = sim.level.world.size
     closed = sim.level.world.bounds == "closed"
+    bound = speed_bound(scene, height)
     worst_escaped = 0
     worst_leaked = 0
+    bodies_out = 0
     max_speed = 0.0
+    first_failure = None  # simulated time of the first step that broke a rule
     energy_times, energies = [], []
     start = time.perf_counter()
-    for k in range(steps):
+    for _ in range(steps):
         driver.before_step(sim)
         sim.step()
         p = sim.particles
         n = p.count
-        if n:
-            max_speed = max(max_speed, float(fastest(p.velocity, n)))
-        if k % SAMPLE_EVERY == 0 or k == steps - 1:
-            worst_escaped = max(worst_escaped, sim.escaped())
-            if scene.forbidden is not None and n:
-                worst_leaked = max(worst_leaked, scene.forbidden.count(p.position[:n]))
+        speed = float(fastest(p.velocity, n)) if n else 0.0
+        max_speed = max(max_speed, speed)
+        # counted after every step: a particle may pass a wall, or sit inside a solid, for one step
+        escaped = sim.escaped()
+        worst_escaped = max(worst_escaped, escaped)
+        leaked = scene.forbidden.count(p.position[:n]) if scene.forbidden is not None and n else 0
+        worst_leaked = max(worst_leaked, leaked)
+        out = sum(not (0.0 <= b.body.position.x <= width and 0.0 <= b.body.position.y <= height)
+                  for b in sim.world.bodies) if closed else 0
+        bodies_out = max(bodies_out, out)
+        if first_failure is None and (escaped or leaked or out or sim.nonfinite or sim.lost_bodies
+                                      or (bound is not None and speed > bound)):
+            first_failure = sim.time
         if scene.settle and sim.time > scene.settle + 1e-9:
             energy_times.append(sim.time)
             energies.append(sim.kinetic_energy())
     wall = time.perf_counter() - start
     summary = sim.summary()
-    bodies_out = 0
-    if closed:
-        for b in summary["bodies"]:
-            x, y = b["position"]
-            if not (0.0 <= x <= width and 0.0 <= y <= height):
-                bodies_out += 1
-    bound = speed_bound(scene, height)
     result = {
         "scene": scene.name, "group": scene.group, "what": scene.what, "dt": sim.dt, "spacing": sim.spacing,
         "seconds": scene.seconds, "steps": sim.step_count, "particles": summary["particles"],
@@ -430,7 +434,8 @@ def run_scene(scene: Scene) -> dict:
         "peak_density_error": float(summary["peak_density_error"]), "max_speed": max_speed, "speed_bound": bound,
         "max_substeps": summary["max_substeps"], "cfl_limited_steps": summary["cfl_limited_steps"],
         "cfl_capped_steps": summary["cfl_capped_steps"], "bodies_lost": len(summary["bodies_lost"]),
-        "bodies_out": bodies_out, "runaway": summary["runaway"], "energy_drift": None, **scene.params,
+        "bodies_out": bodies_out, "runaway": summary["runaway"], "energy_drift": None,
+        "first_failure_time": first_failure, **scene.params,
     }
     if isinstance(driver, Soak):
         result["grabs"] = driver.grabs
@@ -448,7 +453,8 @@ def run_scene(scene: Scene) -> dict:
     if result["nan"]:
         failures.append(f"{result['nan']} NaN")
     if result["escaped"]:
-        failures.append(f"{result['escaped']} escaped" + (f" ({worst_leaked} through the wall)" if worst_leaked else ""))
+        through = f" ({worst_leaked} through the wall)" if worst_leaked else ""
+        failures.append(f"{result['escaped']} escaped{through}")
     if result["bodies_lost"]:
         failures.append(f"{result['bodies_lost']} bodies lost")
     if bodies_out:
@@ -457,6 +463,8 @@ def run_scene(scene: Scene) -> dict:
         failures.append(f"speed {max_speed:.3g} m/s above {bound:.3g}")
     if result["energy_drift"] is not None and not result["energy_drift"] <= 0.0:
         failures.append(f"still-tank energy grew by {100 * result['energy_drift']:.1f} %")
+    if failures and first_failure is not None:
+        failures.append(f"first at t = {first_failure:.3f} s")
     result["ok"] = not failures
     result["failures"] = "; ".join(failures)
     return result
@@ -528,7 +536,8 @@ def run(quick: bool = False, out: str = "bench-results", only=None) -> dict:
 COLUMNS = [
     ("scene", "scene", ""), ("dt", "dt", ""), ("spacing", "dx (m)", "g"), ("particles", "particles", "d"),
     ("nan", "NaN", "d"), ("escaped", "escaped", "d"), ("peak_density_error", "peak ρ/ρ0-1", ".2f"),
-    ("max_speed", "max speed (m/s)", ".2f"), ("speed_bound", "bound", ".0f"), ("energy_drift", "KE drift", "+.3f"), ("max_substeps", "max sub", "d"),
+    ("max_speed", "max speed (m/s)", ".2f"), ("speed_bound", "bound", ".0f"), ("energy_drift", "KE drift", "+.3f"),
+    ("max_substeps", "max sub", "d"),
     ("cfl_limited_steps", "CFL steps", "d"), ("cfl_capped_steps", "capped", "d"), ("wall_seconds", "wall s", ".1f"),
     ("result", "result", ""),
 ]
@@ -550,8 +559,8 @@ def write_report(folder: str, runs: list[dict], summary: dict, quick: bool) -> N
     lines = [
         "# Stress: hostile scenes", "",
         f"{'Quick' if quick else 'Full'} suite: {summary['passed']} of {summary['scenes']} scenes pass. "
-        "escaped = outside the closed world, inside a solid, or past a wall (largest over the sampled "
-        "steps); KE drift = the still tank's kinetic energy, last quarter of the window against the first; "
+        "escaped = outside the closed world, inside a solid, or past a wall (the most after any one "
+        "step); KE drift = the still tank's kinetic energy, last quarter of the window against the first; "
         "CFL steps = steps the CFL limit substepped beyond the preset's count; capped = steps where "
         "even the most substeps did not meet it.", "",
         f"Largest step at which the dam break and the still tank pass: "
@@ -563,7 +572,8 @@ def write_report(folder: str, runs: list[dict], summary: dict, quick: bool) -> N
     charts = []
     sweep = [r for r in runs if r["group"] == "dt"]
     if sweep:
-        chart = Chart("dam break: largest speed and peak compression against dt", "dt (s)", "value", logx=True, logy=True)
+        chart = Chart("dam break: largest speed and peak compression against dt", "dt (s)", "value", logx=True,
+                      logy=True)
         chart.line("max speed (m/s)", [r["dt"] for r in sweep], [r["max_speed"] for r in sweep])
         chart.line("peak density error", [r["dt"] for r in sweep], [max(r["peak_density_error"], 1e-6) for r in sweep])
         chart.line("max substeps", [r["dt"] for r in sweep], [r["max_substeps"] for r in sweep])
