@@ -194,8 +194,11 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
 
     A wall push that moved a particle by d gave it momentum m d / dt: the body gets the
     opposite, at the surface point the push's normal starts from (so a push on a circle, along
-    its radius, gives no torque). A clamp that took a move m off a particle took m * move / dt
-    of its momentum: the body gets it. ``impulse[q]`` accumulates (Jx, Jy, torque).
+    its radius, gives no torque); ``impulse[q, 0:3]`` accumulates it (Jx, Jy, torque). A clamp
+    that took a move m off a particle took m * move / dt of its momentum: the body gets it, in
+    ``impulse[q, 3:6]``, with the inertia of the water it came from in ``impulse[q, 6:8]`` (the
+    particles' mass, and their mass times the squared lever of the impulse about the body's
+    centre), which sets how much of it the body can take (``Simulation._apply_body_impulses``).
     """
     scale = particle_mass / dt
     for i in range(count):
@@ -220,19 +223,24 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
             ry = hit_point[i, 1] - body_center[q, 1]
             if not (np.isfinite(jx) and np.isfinite(jy) and np.isfinite(rx) and np.isfinite(ry)):
                 continue
-            impulse[q, 0] += jx
-            impulse[q, 1] += jy
-            impulse[q, 2] += rx * jy - ry * jx
+            torque = rx * jy - ry * jx
+            impulse[q, 3] += jx
+            impulse[q, 4] += jy
+            impulse[q, 5] += torque
+            impulse[q, 6] += particle_mass
+            j2 = jx * jx + jy * jy
+            if j2 > 0.0:
+                impulse[q, 7] += particle_mass * torque * torque / j2
 
 
 @nb.njit(cache=True)
-def inside_solids(position, count, depth, kind, radius, a, b, vertices, vertex_start, vertex_count, body,
+def inside_solids(position, count, depth, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                   cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """How many particles lie deeper than ``depth`` inside a collider."""
     n = 0
     for i in range(count):
         d, _, _, k = deepest_overlap(position[i, 0], position[i, 1], -depth, kind, radius, a, b, vertices,
-                                     vertex_start, vertex_count, body, cell_start, cell_shapes, origin_x,
+                                     vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x,
                                      origin_y, inv_cell, gnx, gny, moving, body_current)
         if k >= 0:
             n += 1
@@ -289,7 +297,7 @@ class Simulation:
         self._work(self.particles.capacity)
         self.body_previous = transforms_array([b.body for b in self.world.bodies])
         self.body_current = self.body_previous.copy()
-        self.impulse = np.zeros((max(len(self.world.bodies), 1), 3))
+        self.impulse = np.zeros((max(len(self.world.bodies), 1), 8))  # see body_impulses
 
         self.step_count = 0
         self.time = 0.0
@@ -363,6 +371,9 @@ class Simulation:
         s = self.spacing
         batches_p = []
         batches_v = []
+        stream_p = []  # where each stream particle is placed, from where on the emitter it left
+        stream_v = []
+        stream_from = []
         if not self._blocks_done:
             for e in self.level.emitters:
                 if e.kind != "block":
@@ -398,18 +409,42 @@ class Simulation:
             offsets = (np.arange(across) - 0.5 * (across - 1)) * (spread / across)
             # rows emitted during this step have travelled for part of it already
             ages = (np.arange(rows)[::-1] + 0.5) * (active / rows)
+            origin = np.stack([e.position[0] - dy * offsets, e.position[1] + dx * offsets], axis=1)
             for age in ages:
                 travel = e.speed * age
                 px = e.position[0] + dx * travel - dy * offsets
                 py = e.position[1] + dy * travel + dx * offsets
-                batches_p.append(np.stack([px, py], axis=1))
-                batches_v.append(np.tile([dx * e.speed, dy * e.speed], (across, 1)))
+                stream_p.append(np.stack([px, py], axis=1))
+                stream_v.append(np.tile([dx * e.speed, dy * e.speed], (across, 1)))
+                stream_from.append(origin)
+        if stream_p:
+            batches_p.append(self._sweep_emitted(np.concatenate(stream_from), np.concatenate(stream_p)))
+            batches_v.append(np.concatenate(stream_v))
         if batches_p:
             pts = np.concatenate(batches_p)
             vel = np.concatenate(batches_v)
             self.particles.add(pts, vel)
             self.emitted += len(pts)
             self._ensure_capacity()
+
+    def _sweep_emitted(self, start: np.ndarray, placed: np.ndarray) -> np.ndarray:
+        """Where stream particles placed along their path (``placed``, up to speed x dt from the
+        emitter) really get: each one's path from its point on the emitter (``start``) is swept
+        against the colliders like a particle's move, so a stream never places water beyond a wall
+        nearer than a step's travel (the particle keeps its speed; the next substep clamps it)."""
+        c = self.colliders
+        position = np.ascontiguousarray(placed, dtype=np.float64)
+        previous = np.ascontiguousarray(start, dtype=np.float64)
+        n = len(position)
+        current = self.body_current
+        sweep_particles(
+            position, previous, n, self.particle_radius, SKIN, self.params["friction"],
+            c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.friction,
+            c.elasticity, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
+            c.nx, c.ny, c.moving, current, current, np.full(n, -1, dtype=np.int64), np.zeros((n, 2)),
+            np.zeros((n, 2)),
+        )
+        return position
 
     # -- the step -----------------------------------------------------------------------------
     def step(self) -> None:
@@ -480,10 +515,22 @@ class Simulation:
         self.lost_bodies.append(entry.id)
 
     def _substeps(self) -> int:
+        """How many substeps this step takes: the preset's count, more when the CFL limit asks
+        (at most ``MAX_CFL_SUBSTEPS``), and never a substep longer than the preset's own at the
+        default step (``DEFAULT_DT / substeps``, 1/480 s for water).
+
+        The relaxation removes a fixed share of the density error per pass whatever the substep,
+        but gravity compresses the water by g dt^2 per substep: at 1/10 s in 7 substeps that is
+        0.13 spacings, 48 times what it is at the default, and a tank 20 particles deep never came
+        to rest (its kinetic energy grew). Cut into the default's substeps, a long step is the same
+        computation as the short steps it spans.
+        """
         base = int(self.params["substeps"])
+        longest = DEFAULT_DT / base
+        spans = max(base, int(math.ceil(self.dt / longest - 1e-9)))
         n = self.particles.count
         if n == 0:
-            return base
+            return spans
         vmax = fastest(self.particles.velocity, n) + math.hypot(*self.gravity) * self.dt
         limit = self.params["cfl"] * self.kernel_radius
         ratio = vmax * self.dt / limit if limit > 0 else 0.0
@@ -491,9 +538,9 @@ class Simulation:
         needed = int(math.ceil(ratio)) if ratio <= MAX_CFL_SUBSTEPS else MAX_CFL_SUBSTEPS + 1
         if needed > base:
             self.cfl_limited_steps += 1
-        if needed > MAX_CFL_SUBSTEPS:
+        if needed > max(MAX_CFL_SUBSTEPS, spans):
             self.cfl_capped_steps += 1
-        count = min(max(base, needed), MAX_CFL_SUBSTEPS)
+        count = max(spans, min(needed, MAX_CFL_SUBSTEPS))
         self.substeps_used = max(self.substeps_used, count)
         return count
 
@@ -517,7 +564,7 @@ class Simulation:
         contacts = self.contacts
         find_contacts(
             p.position, n, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
-            c.vertex_count, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
+            c.vertex_count, c.outer, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
             1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
             contacts.count, contacts.distance, contacts.normal, contacts.owner, contacts.point,
         )
@@ -529,7 +576,7 @@ class Simulation:
         doomed = self._screen(keep, n)
         sweep_particles(
             p.position, p.previous, n, self.particle_radius, SKIN, self.params["friction"],
-            c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.body, c.friction,
+            c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.friction,
             c.elasticity, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
             c.nx, c.ny, c.moving, previous, current, self.hit_body, self.hit_move, self.hit_point,
         )
@@ -556,11 +603,27 @@ class Simulation:
         return bad + far
 
     def _apply_body_impulses(self) -> None:
+        """Give each dynamic body what the fluid gave it in the last substep.
+
+        The walls' push (pressure: buoyancy, a jet's thrust) arrives whole. A clamp is a collision:
+        it gave each particle it stopped the velocity of the body's surface, as if the body were
+        infinitely heavy, and the body pays for it. Against water as heavy as itself (a cork, or a
+        plank spinning about its centre, whose corners weigh a third of it) the body would pay more
+        than it has, reverse, and pay again, more, the next substep: the explicit coupling would
+        explode. So the body takes what an inelastic collision with that water gives it: the share
+        m / (m + m_water) of the clamps' impulse (I / (I + I_water) of their torque). A body much
+        heavier than the water it stops takes nearly all of it.
+        """
         for q, entry in enumerate(self.world.bodies):
             body = entry.body
             if body.body_type != body.DYNAMIC or body.space is None:  # a lost body takes no impulse
                 continue
-            jx, jy, torque = self.impulse[q]
+            px, py, push_torque, cx, cy, clamp_torque, water_mass, water_moment = self.impulse[q]
+            share = body.mass / (body.mass + water_mass)
+            turn = body.moment / (body.moment + water_moment)
+            jx = px + share * cx
+            jy = py + share * cy
+            torque = push_torque + turn * clamp_torque
             body.velocity = (body.velocity.x + jx / body.mass, body.velocity.y + jy / body.mass)
             body.angular_velocity += torque / body.moment
         self.impulse[:] = 0.0
@@ -617,8 +680,8 @@ class Simulation:
             out = outside_mask(p.position, n, 0.0, 0.0, w, h, keep)
         inside = inside_solids(
             p.position, n, 0.5 * self.particle_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
-            c.vertex_count, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
-            c.nx, c.ny, c.moving, self.body_current,
+            c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
+            1.0 / c.cell_size, c.nx, c.ny, c.moving, self.body_current,
         )
         return out + inside + runaway
 

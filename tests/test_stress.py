@@ -34,27 +34,7 @@ from game.sim import MAX_CFL_SUBSTEPS, Simulation  # noqa: E402
 
 QUICK = {scene.name: scene for scene in stress.scenes(quick=True)}
 
-SEAM = ("water passes the apex of a concave static polygon and crosses the solid along the seam "
-        "between its convex pieces (game/physics: sweep and contacts treat each piece alone)")
-KNOWN_FAILURES = {
-    "corner jet 5 m/s": SEAM,
-    "corner jet 20 m/s": SEAM,
-    "corner jet 50 m/s": SEAM,
-    "jet 50 m/s emitted 0.3 m from a wall": (
-        "a stream places the particles it emits in a step up to speed x dt along its path without a "
-        "sweep (game/sim.py _emit): 0.42 m at 50 m/s and 1/120 s puts them beyond a wall 0.3 m away"),
-    "still tank dt=1/10": (
-        "at the largest step a level may take (0.1 s) a tank 20 particles deep never comes to rest: "
-        "its kinetic energy stays near 0.05 J/kg (1e-4 at 1/120 s) and grows 16 % over 4 s (game/fluid)"),
-    "soak 5 s on 04-crate": (
-        "at t = 1.99 s a particle squeezed between the sliding crate and the floor is pushed 1.9 mm into "
-        "the floor for one step: outside the closed world, which escaped() counts with no tolerance "
-        "(inside a solid it allows half a radius) (game/physics sweep)"),
-    "light body (50) held under": (
-        "the fluid's impulse on a light body held under water alternates in sign between substeps and "
-        "grows (explicit coupling, body mass 0.5 kg against 0.4 kg particles): the body is flung out "
-        "and the water with it (game/physics coupling)"),
-}
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -54,7 +54,7 @@ def test_numba_sweep_hits_where_pymunk_does():
             ref = space.segment_query_first(tuple(start), tuple(end), grow, pymunk.ShapeFilter())
             t, cx, cy, nx, ny, k = earliest_hit(
                 start[0], start[1], end[0], end[1], True, grow, cs.kind, cs.radius, cs.a, cs.b, cs.vertices,
-                cs.vertex_start, cs.vertex_count, cs.body, cs.cell_start, cs.cell_shapes, cs.origin[0],
+                cs.vertex_start, cs.vertex_count, cs.outer, cs.body, cs.cell_start, cs.cell_shapes, cs.origin[0],
                 cs.origin[1], 1.0 / cs.cell_size, cs.nx, cs.ny, none, transforms, transforms,
             )
             checked += 1

@@ -111,16 +111,21 @@ def dt_scenes(quick: bool) -> list[Scene]:
 
 
 def tank_scenes(quick: bool) -> list[Scene]:
-    """A closed still tank (1 m wide, 0.3 m of water, 20 particles deep): after settling for 2 s,
-    its kinetic energy must not grow over 4 s, at every step size. The quick suite runs it at the
-    two largest steps, and a small shallow tank at the default step."""
+    """A closed still tank (0.3 m of water, 20 particles deep): after settling for 2 s, its kinetic
+    energy must not grow over 4 s, at every step size. The full suite runs a 1 m wide tank at every
+    step; the quick one a 0.5 m wide tank at the largest step (a step is cut into substeps no longer
+    than the default step's, so the smaller steps compute the same thing), and a small shallow tank
+    at the default step."""
     def tank(dt, world, spacing, depth, settle, window):
         level = _level(world, spacing, [_block(0.0, 0.0, world[0], depth)], name="still tank")
         return Scene(f"still tank dt={_fmt_dt(dt)}" + (" (small)" if spacing > 0.015 else ""), "tank",
                      f"water at rest in a closed {world[0]:g} x {world[1]:g} m tank, {depth:g} m deep", level,
                      settle + window, dt, settle=settle)
 
-    deep = [tank(dt, (1.0, 0.6), 0.015, 0.3, 2.0, 4.0) for dt in ((1 / 20, 1 / 10) if quick else FULL_DTS)]
+    if quick:
+        deep = [tank(1 / 10, (0.5, 0.6), 0.015, 0.3, 2.0, 4.0)]
+    else:
+        deep = [tank(dt, (1.0, 0.6), 0.015, 0.3, 2.0, 4.0) for dt in FULL_DTS]
     return ([tank(1 / 120, (0.6, 0.4), 0.02, 0.2, 1.0, 1.0)] if quick else []) + deep
 
 

@@ -25,7 +25,9 @@ class ColliderSet:
 
     ``kind, radius, body, group, friction, elasticity`` have one entry per shape;
     ``a`` and ``b`` hold circle centre / segment ends; polygons use ``vertex_start`` and
-    ``vertex_count`` into ``vertices`` (counter-clockwise).
+    ``vertex_count`` into ``vertices`` (counter-clockwise); ``outer[v]`` is True when the edge
+    from vertex ``v`` to the next one of its polygon is part of the collider's outline, False
+    when it is shared with another convex piece of the same collider (inside the solid).
     """
 
     def __init__(self, shapes: list[tuple[pymunk.Shape, int, int]], lower, upper, cell_size: float):
@@ -69,6 +71,8 @@ class ColliderSet:
                 self.vertex_count[k] = len(points)
                 vertices.extend(points)
         self.vertices = np.array(vertices, dtype=np.float64).reshape(-1, 2)
+        self.outer = outline_edges(self.kind, self.body, self.group, self.vertices, self.vertex_start,
+                                   self.vertex_count)
         self.static = np.nonzero(self.body < 0)[0].astype(np.int64)
         self.moving = np.nonzero(self.body >= 0)[0].astype(np.int64)
         self._raster(lower, upper, cell_size)
@@ -123,6 +127,73 @@ class ColliderSet:
         s = self.vertex_start[k]
         pts = self.vertices[s : s + self.vertex_count[k]]
         return float(np.max(np.hypot(pts[:, 0], pts[:, 1])) + r)
+
+
+def outline_edges(kind, body, group, vertices, vertex_start, vertex_count, tolerance: float = 1e-9) -> np.ndarray:
+    """Per vertex: whether the polygon edge starting there is part of its collider's outline.
+
+    An edge is inside the solid when other pieces of the same collider (same group, same body)
+    cover it with edges running the other way (the decomposition's cuts; a cut may be split on
+    one side by a later cut, so coverage is checked along the edge), or when it is shorter than
+    ``tolerance`` (a sliver the decomposition leaves). ``tolerance`` is in metres, scaled up with
+    the coordinates' size.
+    """
+    outer = np.ones(len(vertices), dtype=np.bool_)
+    pieces: dict[tuple[int, int], list[int]] = {}
+    for k in range(len(kind)):
+        if kind[k] == POLYGON:
+            pieces.setdefault((int(group[k]), int(body[k])), []).append(k)
+    for members in pieces.values():
+        if len(members) < 2:
+            continue
+        rows = []  # (piece, vertex index, ax, ay, bx, by)
+        for k in members:
+            s, n = int(vertex_start[k]), int(vertex_count[k])
+            for m in range(n):
+                a = vertices[s + m]
+                b = vertices[s + (m + 1) % n]
+                rows.append((k, s + m, a[0], a[1], b[0], b[1]))
+        edges = np.array([r[2:] for r in rows], dtype=np.float64)
+        owner = np.array([r[0] for r in rows])
+        scale = max(1.0, float(np.max(np.abs(edges))))
+        eps = tolerance * scale
+        lo_x = np.minimum(edges[:, 0], edges[:, 2]) - eps
+        hi_x = np.maximum(edges[:, 0], edges[:, 2]) + eps
+        lo_y = np.minimum(edges[:, 1], edges[:, 3]) - eps
+        hi_y = np.maximum(edges[:, 1], edges[:, 3]) + eps
+        order = np.argsort(lo_x, kind="stable")
+        sorted_lo = lo_x[order]
+        for e, (k, v, ax, ay, bx, by) in enumerate(rows):
+            ex, ey = bx - ax, by - ay
+            length = math.hypot(ex, ey)
+            if length <= eps:
+                outer[v] = False
+                continue
+            ux, uy = ex / length, ey / length
+            # candidates: edges of the other pieces whose boxes overlap this one's
+            near = order[: np.searchsorted(sorted_lo, hi_x[e], side="right")]
+            near = near[(hi_x[near] >= lo_x[e]) & (lo_y[near] <= hi_y[e]) & (hi_y[near] >= lo_y[e])
+                        & (owner[near] != k)]
+            covered = []
+            for f in near:
+                cx, cy, dx, dy = edges[f]
+                # collinear with this edge, running the other way
+                if abs((cx - ax) * uy - (cy - ay) * ux) > eps or abs((dx - ax) * uy - (dy - ay) * ux) > eps:
+                    continue
+                t0 = (cx - ax) * ux + (cy - ay) * uy
+                t1 = (dx - ax) * ux + (dy - ay) * uy
+                if t1 >= t0:
+                    continue
+                covered.append((t1, t0))
+            covered.sort()
+            reach = 0.0
+            for t0, t1 in covered:
+                if t0 > reach + eps:
+                    break
+                reach = max(reach, t1)
+            if reach >= length - eps:
+                outer[v] = False
+    return outer
 
 
 def _signed_area(points) -> float:

@@ -28,6 +28,7 @@ from game.physics.colliders import CIRCLE, SEGMENT
 NO_HIT = 2.0
 SWEEP_PASSES = 3
 PUSH_PASSES = 4  # push-out iterations for a particle that ends inside a collider
+STATIC_PASSES = 2  # then out of the static geometry only (a corner of two walls takes two)
 
 
 @nb.njit(cache=True, inline="always")
@@ -141,8 +142,13 @@ def distance_segment(px, py, ax, ay, bx, by):
 
 
 @nb.njit(cache=True)
-def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count):
-    """Signed distance from p (in the shape's frame) to shape k's surface, and the outward normal."""
+def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
+    """Signed distance from p (in the shape's frame) to shape k's surface, and the outward normal.
+
+    A polygon's surface is its outline edges (``outer``): an edge it shares with another convex
+    piece of its collider is inside the solid, so a point inside the piece is as deep as its
+    nearest outline edge and leaves through it, never through the cut into the next piece.
+    """
     if kind[k] == CIRCLE:
         qx = px - a[k, 0]
         qy = py - a[k, 1]
@@ -157,12 +163,15 @@ def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, verte
     count = vertex_count[k]
     # convex, counter-clockwise: inside when on the inner side of every edge
     inside = True
+    cut = False  # some edge is shared with another piece
     best_plane = -1e300
     plane_nx = 0.0
     plane_ny = 1.0
     best_d = 1e300
     best_nx = 0.0
     best_ny = 1.0
+    best_onx = 0.0
+    best_ony = 1.0
     for m in range(count):
         ax = vertices[start + m, 0]
         ay = vertices[start + m, 1]
@@ -179,6 +188,9 @@ def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, verte
         plane = (px - ax) * onx + (py - ay) * ony
         if plane > 0.0:
             inside = False
+        if not outer[start + m]:
+            cut = True
+            continue
         if plane > best_plane:
             best_plane = plane
             plane_nx = onx
@@ -188,14 +200,26 @@ def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, verte
             best_d = d
             best_nx = nx
             best_ny = ny
+            best_onx = onx
+            best_ony = ony
+    if best_d == 1e300:
+        return 1e300, 0.0, 1.0  # a piece with no outline edge: the other pieces around it answer
     if inside:
-        return best_plane - radius[k], plane_nx, plane_ny
+        if not cut:
+            return best_plane - radius[k], plane_nx, plane_ny
+        # out to the nearest point of the outline (the direction to it is the outward normal)
+        if best_d > 0.0:
+            return -best_d - radius[k], -best_nx, -best_ny
+        return -radius[k], best_onx, best_ony
     return best_d - radius[k], best_nx, best_ny
 
 
 @nb.njit(cache=True)
-def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count):
-    """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny)."""
+def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
+    """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny).
+
+    A polygon is the union of its outline edges' capsules: a cut it shares with another piece of
+    its collider stops nothing (the move enters the solid through the outline, or not at all)."""
     dx = ex - sx
     dy = ey - sy
     r = radius[k] + grow
@@ -203,7 +227,7 @@ def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_star
         return ray_circle(sx, sy, dx, dy, a[k, 0], a[k, 1], r)
     if kind[k] == SEGMENT:
         return ray_capsule(sx, sy, dx, dy, a[k, 0], a[k, 1], b[k, 0], b[k, 1], r)
-    sd, _, _ = signed_distance(k, sx, sy, kind, radius, a, b, vertices, vertex_start, vertex_count)
+    sd, _, _ = signed_distance(k, sx, sy, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
     if sd < grow:
         return NO_HIT, 0.0, 0.0  # starts inside: the push-out handles it
     start = vertex_start[k]
@@ -212,6 +236,8 @@ def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_star
     best_nx = 0.0
     best_ny = 0.0
     for m in range(count):
+        if not outer[start + m]:
+            continue
         n2 = start + (m + 1) % count
         t, nx, ny = ray_capsule(sx, sy, dx, dy, vertices[start + m, 0], vertices[start + m, 1],
                                 vertices[n2, 0], vertices[n2, 1], r)
@@ -221,7 +247,7 @@ def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_star
 
 
 @nb.njit(cache=True)
-def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices, vertex_start, vertex_count,
+def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
                  body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
                  body_previous, body_current):
     """First contact of the move s -> e (world) with any collider.
@@ -256,7 +282,7 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
             for m in range(cell_start[c], cell_start[c + 1]):
                 k = cell_shapes[m]
                 t, nx, ny = ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start,
-                                      vertex_count)
+                                      vertex_count, outer)
                 if t < best_t:
                     best_t = t
                     best_nx = nx
@@ -284,7 +310,7 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
             lsx, lsy = to_local(sx, sy, cur_x, cur_y, cur_a)
         lex, ley = to_local(ex, ey, cur_x, cur_y, cur_a)
         t, nx, ny = ray_shape(k, lsx, lsy, lex, ley, grow, kind, radius, a, b, vertices, vertex_start,
-                              vertex_count)
+                              vertex_count, outer)
         if t < best_t:
             best_t = t
             best_nx, best_ny = rotate(nx, ny, cur_a)
@@ -294,7 +320,7 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
 
 
 @nb.njit(cache=True)
-def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, body,
+def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                     cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """The collider p overlaps most (distance below ``grow``): (distance, nx, ny, shape) or shape -1."""
     best_d = grow
@@ -307,7 +333,8 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
         c = cy * gnx + cx
         for m in range(cell_start[c], cell_start[c + 1]):
             k = cell_shapes[m]
-            d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count)
+            d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count,
+                                        outer)
             if d < best_d:
                 best_d, best_nx, best_ny, best_k = d, nx, ny, k
     for m in range(moving.shape[0]):
@@ -316,7 +343,7 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
         if out_of_reach(px, py, body_current, q, grow):
             continue
         lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
-        d, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count)
+        d, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
         if d < best_d:
             wx, wy = rotate(nx, ny, body_current[q, 2])
             best_d, best_nx, best_ny, best_k = d, wx, wy, k
@@ -338,7 +365,7 @@ def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
 
 @nb.njit(cache=True)
 def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
-              body, body_current):
+              outer, body, body_current):
     """Move p (world) out of moving shape k along the shape's surface: back the way the particle
     came (``back``: its position before the step), else away from the body's centre.
 
@@ -351,7 +378,7 @@ def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertice
     by = body_current[q, 1]
     angle = body_current[q, 2]
     lx, ly = to_local(px, py, bx, by, angle)
-    _, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count)
+    _, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
     tx = -ny
     ty = nx
     bx_l, by_l = to_local(back_x, back_y, bx, by, angle)
@@ -363,7 +390,7 @@ def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertice
     reach += math.sqrt(lx * lx + ly * ly) + 2.0 * grow
     fx = lx + reach * tx
     fy = ly + reach * ty
-    t, _, _ = ray_shape(k, fx, fy, lx, ly, grow, kind, radius, a, b, vertices, vertex_start, vertex_count)
+    t, _, _ = ray_shape(k, fx, fy, lx, ly, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
     if t > 1.0:
         return px, py
     ox = fx + t * (lx - fx) + skin * tx
@@ -373,7 +400,7 @@ def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertice
 
 @nb.njit(parallel=True, cache=True)
 def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
-                    kind, radius, a, b, vertices, vertex_start, vertex_count, body, friction, elasticity,
+                    kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
                     cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
                     body_previous, body_current, hit_body, hit_move, hit_point):
     """Clamp every particle's move previous -> position against the colliders (step 7).
@@ -393,7 +420,7 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
         for p in range(SWEEP_PASSES):
             t, cx, cy, nx, ny, k = earliest_hit(
                 sx, sy, ex, ey, p == 0, particle_radius, kind, radius, a, b, vertices, vertex_start,
-                vertex_count, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny,
+                vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny,
                 moving, body_previous, body_current,
             )
             if k < 0:
@@ -421,27 +448,34 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
         # body) is pushed out along the nearest surface normal; one squeezed between a body and
         # a surface facing it slides out of the body along its face. Both are corrections of
         # position only: they give the particle no speed and the body no impulse (a squeezed
-        # particle moved a few centimetres in one substep would otherwise fling both)
+        # particle moved a few centimetres in one substep would otherwise fling both). A particle
+        # pushed out of a surface does lose the part of its move that went into it (``stopped``),
+        # as at a swept contact: kept, it would carry the particle back in at the next substep, and
+        # one wedged in a corner narrower than itself would keep a speed it gains every substep
         fixed_x = ex
         fixed_y = ey
+        stopped_x = 0.0
+        stopped_y = 0.0
+        pushed = False
         first_k = -1
         first_nx = 0.0
         first_ny = 0.0
         for it in range(PUSH_PASSES):
             d, nx, ny, k = deepest_overlap(
-                ex, ey, particle_radius, kind, radius, a, b, vertices, vertex_start, vertex_count, body,
+                ex, ey, particle_radius, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                 cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
             )
             if k < 0:
                 break
+            pushed = True
             if body[k] >= 0 and touched < 0:
                 touched = body[k]
             if first_k >= 0 and k != first_k and nx * first_nx + ny * first_ny < -0.3:
                 squeezer = k if body[k] >= 0 else first_k
                 if body[squeezer] >= 0:
                     ex, ey = slide_out(ex, ey, previous[i, 0], previous[i, 1], squeezer, particle_radius, skin,
-                                       kind, radius, a, b, vertices, vertex_start, vertex_count, body,
-                                       body_current)
+                                       kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
+                                       body, body_current)
                     first_k = -1
                     continue
             if first_k < 0:
@@ -451,10 +485,32 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
             lift = particle_radius - d + skin
             ex += lift * nx
             ey += lift * ny
+            into = (fixed_x - previous[i, 0] - stopped_x) * nx + (fixed_y - previous[i, 1] - stopped_y) * ny
+            if into < 0.0:
+                stopped_x += into * nx
+                stopped_y += into * ny
+        # the last word goes to the static geometry: a particle the passes above could not free
+        # (pressed by a body's corner into a wall, where no two normals face each other) ends out
+        # of the wall, never in it or past the world's bounds; if that leaves it inside the body,
+        # the body's own push slides it out at the next substep
+        for _ in range(STATIC_PASSES if pushed else 0):
+            d, nx, ny, k = deepest_overlap(
+                ex, ey, particle_radius, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving[:0], body_current,
+            )
+            if k < 0:
+                break
+            lift = particle_radius - d + skin
+            ex += lift * nx
+            ey += lift * ny
+            into = (fixed_x - previous[i, 0] - stopped_x) * nx + (fixed_y - previous[i, 1] - stopped_y) * ny
+            if into < 0.0:
+                stopped_x += into * nx
+                stopped_y += into * ny
         position[i, 0] = ex
         position[i, 1] = ey
-        previous[i, 0] += ex - fixed_x
-        previous[i, 1] += ey - fixed_y
+        previous[i, 0] += ex - fixed_x + stopped_x
+        previous[i, 1] += ey - fixed_y + stopped_y
         hit_body[i] = touched
         hit_move[i, 0] = target_x - fixed_x
         hit_move[i, 1] = target_y - fixed_y
@@ -463,8 +519,8 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
 
 
 @nb.njit(parallel=True, cache=True)
-def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, body, group,
-                  cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
+def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                  group, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
                   contact_count, contact_distance, contact_normal, contact_owner, contact_point):
     """For every particle the nearest surfaces within ``reach`` (one per collider group, at most
     ``contact_distance.shape[1]``, nearest first): distance, outward normal and shape index."""
@@ -485,7 +541,8 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
         for m in range(total):
             if m < hi - lo:
                 k = cell_shapes[lo + m]
-                d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count)
+                d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count,
+                                            outer)
             else:
                 k = moving[m - (hi - lo)]
                 q = body[k]
@@ -493,7 +550,7 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
                     continue
                 lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
                 d, lnx, lny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start,
-                                              vertex_count)
+                                              vertex_count, outer)
                 nx, ny = rotate(lnx, lny, body_current[q, 2])
             if d >= reach:
                 continue
