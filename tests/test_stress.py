@@ -223,3 +223,57 @@ def test_a_closed_pipe_ends_run_quietly() -> None:
     proc.stdout.close()  # the reader is gone before the summary is written
     stderr = proc.stderr.read().decode()
     assert proc.wait(timeout=300) == 141 and stderr == "", stderr
+
+
+def _corner_sim() -> Simulation:
+    return stress.build(QUICK["corner jet 5 m/s"])
+
+
+def test_the_cut_between_a_concave_polygons_pieces_is_no_surface() -> None:
+    """The notched polygon is two convex pieces sharing the cut y = 0.5 from the notch's apex to
+    its right side: that edge, on both pieces, is the only one not on the outline."""
+    c = _corner_sim().colliders
+    cuts = []
+    for k in np.nonzero(c.group == c.group[0])[0]:
+        s, n = c.vertex_start[k], c.vertex_count[k]
+        for m in range(n):
+            if not c.outer[s + m]:
+                cuts.append((tuple(c.vertices[s + m]), tuple(c.vertices[s + (m + 1) % n])))
+    assert sorted(cuts) == [((0.85, 0.5), (0.95, 0.5)), ((0.95, 0.5), (0.85, 0.5))]
+
+
+@pytest.mark.parametrize("point", [(0.9, 0.49), (0.9, 0.51), (0.9, 0.5), (0.7, 0.2)])
+def test_a_particle_inside_a_concave_polygon_leaves_through_its_outline(point) -> None:
+    """Put inside the solid next to the cut, a particle is pushed out of the polygon, not across the
+    cut into the next piece (and back)."""
+    from game.physics.sweep import sweep_particles
+    from game.sim import SKIN, inside_solids
+
+    sim = _corner_sim()
+    c = sim.colliders
+    position = np.array([point], dtype=np.float64)
+    previous = position.copy()
+    t = sim.body_current
+    sweep_particles(position, previous, 1, sim.particle_radius, SKIN, 0.0, c.kind, c.radius, c.a, c.b, c.vertices,
+                    c.vertex_start, c.vertex_count, c.outer, c.body, c.friction, c.elasticity, c.cell_start,
+                    c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, t, t,
+                    np.full(1, -1), np.zeros((1, 2)), np.zeros((1, 2)))
+    assert inside_solids(position, 1, 0.0, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count,
+                         c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
+                         c.nx, c.ny, c.moving, t) == 0, position
+    assert np.allclose(position, previous, rtol=0.0, atol=1e-12)  # a correction of position only: no speed
+
+
+def test_a_stream_never_places_water_beyond_a_wall_nearer_than_a_steps_travel() -> None:
+    """At 50 m/s and 1/120 s a step's water spans 0.42 m; the wall stands 0.3 m from the emitter."""
+    sim = stress.build(QUICK["jet 50 m/s emitted 0.3 m from a wall"])
+    sim.step()
+    p = sim.particles
+    assert p.count > 0 and np.all(p.position[: p.count, 0] < 0.6)
+
+
+def test_a_long_step_is_cut_into_the_default_steps_substeps() -> None:
+    """At 1/10 s a step takes 48 substeps of 1/480 s, the water preset's at the default step."""
+    sim = stress.build(QUICK["still tank dt=1/10"])
+    sim.step()
+    assert sim.summary()["max_substeps"] == 48
