@@ -153,6 +153,11 @@ def _step_count(args, level, dt: float | None) -> int:
     return steps
 
 
+def compile_notice(message: str) -> None:
+    """Where a command says that the kernels are compiling (stderr: the output stays clean)."""
+    print(message, file=sys.stderr, flush=True)
+
+
 def _command_run(args) -> int:
     from game.sim import Simulation, warm_up
 
@@ -167,7 +172,7 @@ def _command_run(args) -> int:
         dt = dt or replay.dt  # the inputs are at step numbers of the replay's step
     steps = _step_count(args, level, dt)
     compile_start = time.perf_counter()
-    compiled = warm_up()
+    compiled = warm_up([args.solver or level.fluid.solver], notice=compile_notice)
     compile_seconds = time.perf_counter() - compile_start
     sim = Simulation(level, solver=args.solver, dt=dt, spacing=args.spacing)
     recorder = _Dump(sim, args.dump_every) if args.dump else None

@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import time
 from dataclasses import dataclass
 
 import numba as nb
@@ -725,10 +726,39 @@ def _dispatchers():
     return seen
 
 
-def warm_up(solvers=None) -> int:
+def warm_up(solvers=None, notice=None) -> int:
     """Compile (or load from numba's cache) the kernels of ``solvers`` (default: all) on a tiny
     scene; returns how many kernel signatures had to be compiled in this process (0 when the cache
-    served them all)."""
+    served them all).
+
+    ``notice(message)`` is called, from another thread, when the warm-up is still running after
+    half a second (the cache did not serve it: numba is compiling, which takes tens of seconds the
+    first time on a machine), and once more with the time it took when it is done."""
+    import threading
+
+    start = time.perf_counter()
+    told = threading.Event()
+
+    def slow():
+        told.set()
+        notice("compiling the simulation kernels (only the first time on this machine, "
+               "about 30 s for one solver on 2 cores)...")
+
+    timer = threading.Timer(0.5, slow) if notice else None
+    if timer:
+        timer.daemon = True
+        timer.start()
+    try:
+        compiled = _compile(solvers)
+    finally:
+        if timer:
+            timer.cancel()
+    if notice and told.is_set():
+        notice(f"compiled {compiled} kernels in {time.perf_counter() - start:.0f} s (cached for the next start)")
+    return compiled
+
+
+def _compile(solvers) -> int:
     from game.level import parse_level
 
     level = parse_level({

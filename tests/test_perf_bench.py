@@ -43,3 +43,19 @@ def test_bench_perf_writes_its_report(tmp_path):
     for name in ("ms-per-frame.png", "us-per-particle-step.png", "phases.png"):
         assert (folder / name).stat().st_size > 1000
     assert out["summary"]["scaling_ratio"] > 0
+
+
+def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monkeypatch):
+    import time
+
+    import game.sim as simmod
+
+    said = []
+    monkeypatch.setattr(simmod, "_compile", lambda solvers: (time.sleep(0.8), 7)[1])
+    assert simmod.warm_up(["clavet"], notice=said.append) == 7
+    assert len(said) == 2 and "compiling" in said[0] and "compiled 7 kernels" in said[1]
+    said.clear()
+    monkeypatch.setattr(simmod, "_compile", lambda solvers: 0)
+    assert simmod.warm_up(["clavet"], notice=said.append) == 0
+    time.sleep(0.7)  # the notice would have fired by now
+    assert said == []

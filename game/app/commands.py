@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from game.cli import BadInput
+from game.cli import BadInput, compile_notice
 
 WINDOW_SIZE = (1280, 720)
 MIN_WINDOW_SIZE = (480, 320)
@@ -100,7 +100,8 @@ def play(args) -> int:
 
     from game.sim import warm_up
 
-    warm_up()  # compile (or load) the kernels before the window opens, not in its first frame
+    # compile (or load) the kernels before the window opens, not in its first frame
+    warm_up([level.fluid.solver] if level is not None else None, notice=compile_notice)
     try:
         window = _open_window("Splashbox", samples)
     except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
@@ -190,7 +191,7 @@ def edit(args) -> int:
 
     from game.sim import warm_up
 
-    warm_up()  # so that the first F5 does not wait for the kernels
+    warm_up(notice=compile_notice)  # so that the first F5 does not wait for the kernels
     try:
         window = _open_window("Splashbox editor", samples)
     except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds

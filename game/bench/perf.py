@@ -193,8 +193,9 @@ import json, time
 start = time.perf_counter()
 from game.level import load_level
 from game.sim import Simulation, warm_up
-compiled = warm_up()
-sim = Simulation(load_level({level!r}))
+level = load_level({level!r})
+compiled = warm_up([level.fluid.solver])
+sim = Simulation(level)
 for _ in range(2):
     sim.step()
 print(json.dumps({{"seconds": time.perf_counter() - start, "compiled": compiled}}))
