@@ -35,6 +35,7 @@ import numpy as np
 from game.fluid.boundary import Contacts
 from game.fluid.clavet import ClavetSolver
 from game.fluid.grid import Grid
+from game.fluid.sleep import Sleep
 from game.fluid.particles import Particles
 from game.fluid.pbf import PBFSolver
 from game.fluid.presets import parameter_table, resolve_params
@@ -67,9 +68,14 @@ class Input:
 
 
 @nb.njit(parallel=True, cache=True)
-def predict(position, previous, velocity, count, gx, gy, dt):
-    """Gravity and prediction (step 4): v += g dt, x_prev = x, x += v dt."""
+def predict(position, previous, velocity, count, gx, gy, dt, awake):
+    """Gravity and prediction (step 4): v += g dt, x_prev = x, x += v dt (a sleeping particle
+    stays where it is, at rest)."""
     for i in nb.prange(count):
+        if not awake[i]:
+            previous[i, 0] = position[i, 0]
+            previous[i, 1] = position[i, 1]
+            continue
         velocity[i, 0] += gx * dt
         velocity[i, 1] += gy * dt
         previous[i, 0] = position[i, 0]
@@ -283,6 +289,9 @@ class Simulation:
             shapes += [(shape, q, group) for shape in body.shapes]
         self.colliders = ColliderSet(shapes, lower, upper, max(2.0 * h, 0.05))
         self.has_bodies = bool(self.world.bodies)
+        sleep_speed = float(self.params.get("sleep_speed", 0.0))
+        self.sleep = Sleep(self.grid, sleep_speed, self.dt, h) if sleep_speed > 0.0 else None
+        self.drain_boxes = [(z.min[0], z.min[1], z.max[0], z.max[1]) for z in level.zones if z.kind == "drain"]
 
         expected = sum(emitter_count(e, self.spacing, self.duration) for e in level.emitters)
         self.particles = Particles(max(expected, 64))
@@ -321,7 +330,6 @@ class Simulation:
         return float(self.level.duration or DEFAULT_SECONDS)
 
     def _work(self, capacity: int) -> None:
-        self.awake = np.ones(capacity, dtype=np.bool_)
         self.keep = np.ones(capacity, dtype=np.bool_)
         self.hit_body = np.full(capacity, -1, dtype=np.int64)
         self.hit_move = np.zeros((capacity, 2))
@@ -417,7 +425,10 @@ class Simulation:
         """Advance one fixed step of ``dt``."""
         dt = self.dt
         self._apply_inputs()
+        before = self.particles.count
         self._emit(dt)
+        if self.sleep is not None and self.particles.count > before:
+            self.sleep.awake_count += self.particles.count - before  # new water is awake
         substeps = self._substeps()
         sub_dt = dt / substeps
         for k in range(substeps):
@@ -427,8 +438,21 @@ class Simulation:
         if self.has_bodies:
             self.world.settle_grip()
         self._zones()
+        if self.sleep is not None:
+            self.sleep.update(self.particles, self._stirred_boxes())
         self.step_count += 1
         self.time = self.step_count * dt
+
+    def _stirred_boxes(self) -> list[tuple[float, float, float, float]]:
+        """Boxes where something moves the water, kept awake: every body that is not static, drains."""
+        boxes = list(self.drain_boxes)
+        for q, entry in enumerate(self.world.bodies):
+            if entry.id in self.lost_bodies:
+                continue
+            for shape in entry.shapes:
+                bb = shape.cache_bb()
+                boxes.append((bb.left, bb.bottom, bb.right, bb.top))
+        return boxes
 
     def _step_bodies(self, t: float, dt: float) -> None:
         """The rigid side of one fluid substep: the fluid's impulses of the last substep, kinematic
@@ -501,11 +525,11 @@ class Simulation:
     def _fluid_substep(self, dt: float) -> None:
         p = self.particles
         n = p.count
-        if n == 0:
-            return
+        if n == 0 or (self.sleep is not None and self.sleep.awake_count == 0):
+            return  # all the water sleeps: nothing would move
         c = self.colliders
         previous, current = self.body_previous, self.body_current
-        predict(p.position, p.previous, p.velocity, n, self.gravity[0], self.gravity[1], dt)
+        predict(p.position, p.previous, p.velocity, n, self.gravity[0], self.gravity[1], dt, p.awake)
         # a particle the prediction made non-finite or flung out of the far box goes before the grid
         keep = self.keep
         keep[:n] = True
@@ -522,7 +546,7 @@ class Simulation:
             1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
             contacts.count, contacts.distance, contacts.normal, contacts.owner, contacts.point,
         )
-        self.fluid.relax(p, self.grid, contacts, dt, self.awake)
+        self.fluid.relax(p, self.grid, contacts, dt, p.awake, p.active)
         self.peak_density_error = max(self.peak_density_error, self.fluid.max_density_error)
         # one the relaxation made non-finite stays in place, at rest, until the end of the substep
         # (the grid and the contacts are indexed by slot), and is removed then
@@ -535,7 +559,7 @@ class Simulation:
             c.nx, c.ny, c.moving, previous, current, self.hit_body, self.hit_move, self.hit_point,
         )
         update_velocity(p.position, p.previous, p.velocity, n, dt)
-        self.fluid.viscosity(p, self.grid, dt, self.awake)
+        self.fluid.viscosity(p, self.grid, dt, p.awake)
         if self.has_bodies:
             body_impulses(
                 n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, contacts.point, c.body,
@@ -695,7 +719,25 @@ class Simulation:
             "cfl_capped_steps": self.cfl_capped_steps,
             "runaway": self.runaway,
             "bodies_lost": list(self.lost_bodies),
+            "asleep": self.asleep_count(),
         }
+
+    def wake(self) -> None:
+        """Wake all the water (it sleeps again once it has been calm for a while)."""
+        p = self.particles
+        n = p.count
+        p.awake[:n] = True
+        p.active[:n] = True
+        p.calm[:n] = 0
+        if self.sleep is not None:
+            self.sleep.awake_count = n
+
+    def asleep_count(self) -> int:
+        """Particles asleep now (sleeping regions; 0 when the fluid never sleeps)."""
+        if self.sleep is None or self.sleep.awake_count < 0:
+            return 0
+        n = self.particles.count
+        return int(n - np.count_nonzero(self.particles.awake[:n]))
 
     def meta(self) -> str:
         """JSON of the dump's ``meta`` entry."""

@@ -26,6 +26,8 @@ import tempfile
 import time
 from contextlib import contextmanager
 
+import numpy as np
+
 from game.bench.plot import Chart, stacked_bars
 from game.bench.report import Progress, machine, markdown_table, suite_folder, write_json, write_text
 
@@ -132,6 +134,13 @@ def time_frames(level_dict: dict, frames: int, warm_frames: int = 1, name: str =
     steps_per_frame = max(int(round(FRAME / sim.dt)), 1)
     for _ in range(warm_frames * steps_per_frame):
         sim.step()
+    return time_sim(sim, frames)
+
+
+def time_sim(sim, frames: int) -> dict:
+    """Time ``frames`` frames of 1/60 s of ``sim`` from where it is, phase by phase."""
+    steps_per_frame = max(int(round(FRAME / sim.dt)), 1)
+    asleep = 0
     timer = PhaseTimer(sim)
     peak = 0.0
     with timer.active():
@@ -139,6 +148,7 @@ def time_frames(level_dict: dict, frames: int, warm_frames: int = 1, name: str =
         for _ in range(frames * steps_per_frame):
             sim.step()
             peak = max(peak, sim.fluid.max_density_error)
+            asleep += sim.asleep_count()
         total = time.perf_counter() - start
     phases = timer.split(total)
     n = sim.particles.count
@@ -150,7 +160,32 @@ def time_frames(level_dict: dict, frames: int, warm_frames: int = 1, name: str =
         "phases_ms_per_frame": {k: v * 1000.0 / frames for k, v in phases.items()},
         "density_error": peak, "mean_density_error": float(sim.fluid.mean_density_error),
         "substeps": sim.substeps_used, "nan": sim.summary()["nan"], "calls": dict(timer.calls),
+        "asleep_share": asleep / max(steps * n, 1),
     }
+
+
+def sleeping_pool(count: int, frames: int, settle_limit: float = 30.0) -> dict:
+    """The same pool timed twice: settled until all of it sleeps, then stirred into a slosh (every
+    particle given a velocity of the pool's first sloshing mode, 0.3 m/s at the walls)."""
+    from game.level import parse_level
+    from game.sim import Simulation
+
+    sim = Simulation(parse_level(still_pool(count), "pool"))
+    if sim.sleep is None:
+        raise RuntimeError("the water preset does not sleep (sleep_speed = 0)")
+    while sim.time < settle_limit and (sim.step_count == 0 or sim.asleep_count() < sim.particles.count):
+        sim.run(0.25)
+    settled_after = sim.time
+    calm = time_sim(sim, frames)
+    p = sim.particles
+    n = p.count
+    width = sim.level.world.size[0]
+    p.velocity[:n, 0] = 0.3 * np.cos(np.pi * p.position[:n, 0] / width)
+    p.velocity[:n, 1] = 0.0
+    sim.wake()
+    sloshing = time_sim(sim, frames)
+    return {"calm": calm, "sloshing": sloshing, "settled_after_seconds": settled_after,
+            "ratio": calm["ms_per_frame"] / sloshing["ms_per_frame"]}
 
 
 def _rss_bytes() -> int:
@@ -217,7 +252,7 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     counts = counts or ((5_000, 10_000, 20_000, 40_000) if quick else (5_000, 10_000, 20_000, 40_000, 100_000))
     frames = frames or (4 if quick else 12)
     memory_counts = memory_counts or (10_000, 100_000)
-    plan = len(counts) + 4 + len(memory_counts) + 1
+    plan = len(counts) + 5 + len(memory_counts) + 1
     progress = Progress(plan, "perf")
     from game.sim import warm_up
 
@@ -237,6 +272,8 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     progress.step("4 walls")
     skips["obstacles_200"] = time_frames(dam_break(n, bodies=0, obstacles=200), frames, name="obstacles")
     progress.step("200 static colliders")
+    skips["sleeping"] = sleeping_pool(2_000 if quick else 5_000, frames)
+    progress.step("a settled pool asleep against it sloshing")
     memory = []
     for m in memory_counts:
         memory.append(_python(f"import json; from game.bench.perf import memory_probe; "
@@ -279,12 +316,21 @@ def write_report(folder: str, data: dict) -> None:
         {"what": "sweep with 200 static colliders against 4 walls", "with": s["obstacles_200"]["phases_ms_per_frame"]["sweep"],
          "without": s["walls_only"]["phases_ms_per_frame"]["sweep"]},
     ]
+    sleeping = s.get("sleeping")
+    if sleeping:
+        skip_rows.append({"what": f"a settled pool of {sleeping['calm']['particles']} particles asleep, against it "
+                                  "sloshing (frame cost)", "with": sleeping["calm"]["ms_per_frame"],
+                          "without": sleeping["sloshing"]["ms_per_frame"]})
     for r in skip_rows:
         r["ratio"] = r["with"] / r["without"] if r["without"] > 0 else math.inf
     lines += ["## Skips", "", markdown_table(skip_rows, [("what", "what", ""), ("with", "ms / frame with", ".2f"),
                                                           ("without", "ms / frame without", ".2f"),
                                                           ("ratio", "ratio", ".2f")]),
-              "Sleeping regions (a settled pool) are not implemented: no number.", ""]
+              "Each ratio is the first column over the second: coupling and pymunk work with bodies and "
+              "without (a level without bodies must do none); the sweep with 200 small static circles over "
+              "the sweep with the walls alone; a pool once it has settled and fallen asleep over the same "
+              "pool stirred into a slosh." + (f" The pool fell asleep {sleeping['settled_after_seconds']:.1f} s "
+                                              "after it was filled." if sleeping else ""), ""]
     lines += ["## Memory", "", markdown_table(data["memory"], [("particles", "particles", "d"),
                                                              ("rss_growth_bytes", "resident growth (bytes)", "d"),
                                                              ("bytes_per_particle", "bytes / particle", ".0f")])]

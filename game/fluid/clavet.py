@@ -43,7 +43,7 @@ from game.fluid.boundary import (
     wall_lookup,
     wall_table,
 )
-from game.fluid.kernels import row_range, separation_direction, xsph_smoothing
+from game.fluid.kernels import density_errors, row_range, separation_direction, xsph_smoothing
 
 COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
 # A relaxation pass removes a fixed fraction of the density error whatever the step, so the
@@ -51,44 +51,52 @@ COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic d
 # overlap from an emitter or a squeeze against a wall would then blow up. No pass moves a
 # particle faster than this (m/s), of the order of a game water's sound speed.
 CORRECTION_SPEED = 20.0
+# The neighbour loops may reorder and fuse floating-point operations (they then compile to vector
+# instructions) but keep IEEE semantics for NaN, infinities and signed zeros. Each particle sums
+# only its own pairs, in the grid's order, so the result does not depend on the thread count.
+FAST = {"reassoc", "contract", "arcp"}
 
 
-@nb.njit(parallel=True, cache=True)
-def compute_densities(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius,
+@nb.njit(parallel=True, cache=True, fastmath=FAST)
+def compute_densities(xs, ys, count, particle_cell, cell_start, nx, ny, kernel_radius,
                       contact_count, contact_distance, contact_normal, table,
-                      density, near_density, response):
-    """Density, near density and the relaxation's diagonal response of every particle (eq. 1, 4)."""
+                      density, near_density, response, active, rest_density):
+    """Density, near density and the relaxation's diagonal response of every active particle
+    (eq. 1, 4); a sleeping one far from awake water is given the rest density.
+
+    The neighbour loop has no branch: a candidate beyond the kernel radius weighs zero, and the
+    particle itself (and a neighbour at the same point, whose direction is undefined) adds
+    nothing to the direction sum; its own weight of one is taken off the sums. The loop then
+    compiles to vector instructions (twice as fast as the loop that skips candidates)."""
     h = kernel_radius
-    h2 = h * h
+    inv_h = 1.0 / h
     for i in nb.prange(count):
-        xi = position[i, 0]
-        yi = position[i, 1]
-        rho = 0.0
-        rho_near = 0.0
+        if not active[i]:
+            density[i] = rest_density
+            near_density[i] = 0.0
+            response[i] = 1.0
+            continue
+        xi = xs[i]
+        yi = ys[i]
+        rho = -1.0  # the particle itself adds (1 - 0)^2 = 1
+        rho_near = -1.0
         sx = 0.0
         sy = 0.0
         cell = particle_cell[i]
         for dy in range(-1, 2):
             lo, hi = row_range(cell_start, nx, ny, cell, dy)
             for j in range(lo, hi):
-                if j == i:
-                    continue
-                rx = position[j, 0] - xi
-                ry = position[j, 1] - yi
-                r2 = rx * rx + ry * ry
-                if r2 >= h2:
-                    continue
-                r = math.sqrt(r2)
-                if r < COINCIDENT:
-                    ux, uy = separation_direction(ids[i], ids[j])
-                else:
-                    ux = rx / r
-                    uy = ry / r
-                w = 1.0 - r / h
-                rho += w * w
-                rho_near += w * w * w
-                sx += w * ux
-                sy += w * uy
+                rx = xs[j] - xi
+                ry = ys[j] - yi
+                r = math.sqrt(rx * rx + ry * ry)
+                w = max(1.0 - r * inv_h, 0.0)
+                ww = w * w
+                rho += ww
+                rho_near += ww * w
+                # w u = w r_vec / r; zero for the particle itself (r_vec = 0)
+                scale = w / max(r, COINCIDENT)
+                sx += scale * rx
+                sy += scale * ry
         for k in range(contact_count[i]):
             d = contact_distance[i, k]
             rho += wall_lookup(table, d, h, DENSITY)
@@ -105,7 +113,7 @@ def compute_densities(position, ids, count, particle_cell, cell_start, nx, ny, k
 
 @nb.njit(parallel=True, cache=True)
 def update_pressures(count, density, near_density, response, dt, rest_density, rest_near_density,
-                     relaxation, near_stiffness, pressure, displaced, pressure_step, near_pressure, awake):
+                     relaxation, near_stiffness, pressure, displaced, pressure_step, near_pressure, active):
     """Pressure (eq. 2, clamped at zero) and near pressure (eq. 5, on excess near density only).
 
     ``pressure`` holds the pressure this pass starts from (before the first pass of a step,
@@ -115,7 +123,7 @@ def update_pressures(count, density, near_density, response, dt, rest_density, r
     """
     dt2 = dt * dt
     for i in nb.prange(count):
-        if not awake[i]:
+        if not active[i]:
             pressure_step[i] = 0.0
             near_pressure[i] = 0.0
             continue
@@ -141,47 +149,85 @@ def wall_push(table, distance, kernel_radius, half_dt2, pressure, near_pressure)
                        + near_pressure * wall_lookup(table, distance, kernel_radius, NEAR_PUSH))
 
 
-@nb.njit(parallel=True, cache=True)
-def relax_positions(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, dt,
+@nb.njit(cache=True)
+def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_radius, half_dt2,
+                     pressure_step, near_pressure):
+    """The pair displacement of particle ``i`` when a neighbour sits at its very point: as in
+    :func:`relax_positions`, with such pairs separated along a deterministic direction. Rare
+    (emitters, squeezes), so it may branch."""
+    h = kernel_radius
+    h2 = h * h
+    dx = 0.0
+    dy_ = 0.0
+    xi = xs[i]
+    yi = ys[i]
+    pi = pressure_step[i]
+    ni = near_pressure[i]
+    cell = particle_cell[i]
+    for dy in range(-1, 2):
+        lo, hi = row_range(cell_start, nx, ny, cell, dy)
+        for j in range(lo, hi):
+            if j == i:
+                continue
+            rx = xs[j] - xi
+            ry = ys[j] - yi
+            r2 = rx * rx + ry * ry
+            if r2 >= h2:
+                continue
+            r = math.sqrt(r2)
+            if r < COINCIDENT:
+                ux, uy = separation_direction(ids[i], ids[j])
+            else:
+                ux = rx / r
+                uy = ry / r
+            w = 1.0 - r / h
+            magnitude = half_dt2 * ((pi + pressure_step[j]) * w + (ni + near_pressure[j]) * w * w)
+            dx -= magnitude * ux
+            dy_ -= magnitude * uy
+    return dx, dy_
+
+
+@nb.njit(parallel=True, cache=True, fastmath=FAST)
+def relax_positions(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, dt,
                     pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
                     table, displacement, contact_push, awake, max_move):
     """The gathered displacement of every particle (eq. 6): pairs, then walls.
 
     A pass moves no particle further than ``max_move``: a squeezed cluster then relaxes over a
-    few passes instead of blowing apart in one.
+    few passes instead of blowing apart in one. The pair loop has no branch (see
+    :func:`compute_densities`); it counts the neighbours at the particle's very point, and a
+    particle that has one is summed again by :func:`coincident_pairs`.
     """
     h = kernel_radius
-    h2 = h * h
+    inv_h = 1.0 / h
+    close2 = COINCIDENT * COINCIDENT
     half_dt2 = 0.5 * dt * dt
     for i in nb.prange(count):
         dx = 0.0
         dy_ = 0.0
         if awake[i]:
-            xi = position[i, 0]
-            yi = position[i, 1]
+            xi = xs[i]
+            yi = ys[i]
             pi = pressure_step[i]
             ni = near_pressure[i]
+            close = 0  # candidates at this very point, the particle itself included
             cell = particle_cell[i]
             for dy in range(-1, 2):
                 lo, hi = row_range(cell_start, nx, ny, cell, dy)
                 for j in range(lo, hi):
-                    if j == i:
-                        continue
-                    rx = position[j, 0] - xi
-                    ry = position[j, 1] - yi
+                    rx = xs[j] - xi
+                    ry = ys[j] - yi
                     r2 = rx * rx + ry * ry
-                    if r2 >= h2:
-                        continue
                     r = math.sqrt(r2)
-                    if r < COINCIDENT:
-                        ux, uy = separation_direction(ids[i], ids[j])
-                    else:
-                        ux = rx / r
-                        uy = ry / r
-                    w = 1.0 - r / h
+                    w = max(1.0 - r * inv_h, 0.0)
                     magnitude = half_dt2 * ((pi + pressure_step[j]) * w + (ni + near_pressure[j]) * w * w)
-                    dx -= magnitude * ux
-                    dy_ -= magnitude * uy
+                    scale = magnitude / max(r, COINCIDENT)
+                    dx -= scale * rx
+                    dy_ -= scale * ry
+                    close += 1 if r2 < close2 else 0
+            if close > 1:
+                dx, dy_ = coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, h, half_dt2,
+                                           pressure_step, near_pressure)
             for k in range(contact_count[i]):
                 magnitude = wall_push(table, contact_distance[i, k], h, half_dt2, pi, ni)
                 dx += magnitude * contact_normal[i, k, 0]
@@ -216,47 +262,60 @@ def apply_displacement(position, count, displacement, contact_count, contact_dis
 
 
 @nb.njit(parallel=True, cache=True)
-def viscosity_impulses(position, velocity, ids, count, particle_cell, cell_start, nx, ny, kernel_radius,
-                       dt, sigma, beta, pair_limit, new_velocity, awake):
-    """Pairwise viscosity impulses (algorithm 5), gathered: each particle sums its half of every pair."""
-    h = kernel_radius
-    h2 = h * h
+def split_columns(pairs, count, first, second):
+    """``first, second = pairs[:count, 0], pairs[:count, 1]``: the neighbour loops read
+    coordinates from contiguous columns."""
     for i in nb.prange(count):
-        vx = velocity[i, 0]
-        vy = velocity[i, 1]
+        first[i] = pairs[i, 0]
+        second[i] = pairs[i, 1]
+
+
+@nb.njit(parallel=True, cache=True, fastmath=FAST)
+def viscosity_impulses(xs, ys, vxs, vys, count, particle_cell, cell_start, nx, ny, kernel_radius,
+                       dt, sigma, beta, pair_limit, new_velocity, awake):
+    """Pairwise viscosity impulses (algorithm 5), gathered: each particle sums its half of every
+    approaching pair. Branch-free like :func:`compute_densities`: a receding pair, a candidate
+    beyond the radius and the particle itself weigh zero; a pair at the very same point has no
+    direction and gives nothing."""
+    h = kernel_radius
+    inv_h = 1.0 / h
+    for i in nb.prange(count):
+        vx = vxs[i]
+        vy = vys[i]
         ax = 0.0
         ay = 0.0
         if awake[i]:
-            xi = position[i, 0]
-            yi = position[i, 1]
+            xi = xs[i]
+            yi = ys[i]
             cell = particle_cell[i]
             for dy in range(-1, 2):
                 lo, hi = row_range(cell_start, nx, ny, cell, dy)
                 for j in range(lo, hi):
-                    if j == i:
-                        continue
-                    rx = position[j, 0] - xi
-                    ry = position[j, 1] - yi
-                    r2 = rx * rx + ry * ry
-                    if r2 >= h2:
-                        continue
-                    r = math.sqrt(r2)
-                    if r < COINCIDENT:
-                        continue
-                    ux = rx / r
-                    uy = ry / r
+                    rx = xs[j] - xi
+                    ry = ys[j] - yi
+                    r = math.sqrt(rx * rx + ry * ry)
+                    inv_r = 1.0 / max(r, COINCIDENT)
+                    w = max(1.0 - r * inv_h, 0.0)
                     # inward radial velocity of the pair (positive: approaching)
-                    u = (vx - velocity[j, 0]) * ux + (vy - velocity[j, 1]) * uy
-                    if u <= 0.0:
-                        continue
-                    factor = dt * (1.0 - r / h) * (sigma + beta * u)
-                    if factor > pair_limit:
-                        factor = pair_limit
-                    impulse = 0.5 * factor * u
-                    ax -= impulse * ux
-                    ay -= impulse * uy
+                    u = max(((vx - vxs[j]) * rx + (vy - vys[j]) * ry) * inv_r, 0.0)
+                    factor = min(dt * w * (sigma + beta * u), pair_limit)
+                    impulse = 0.5 * factor * u * inv_r
+                    ax -= impulse * rx
+                    ay -= impulse * ry
         new_velocity[i, 0] = vx + ax
         new_velocity[i, 1] = vy + ay
+
+
+def pair_viscosity(particles, grid, solver, dt: float, awake) -> None:
+    """Run :func:`viscosity_impulses` with ``solver``'s coefficients and work columns (``xs``,
+    ``ys``, ``vxs``, ``vys``) into ``solver.new_velocity`` (shared by both solvers)."""
+    n = particles.count
+    split_columns(particles.position, n, solver.xs, solver.ys)
+    split_columns(particles.velocity, n, solver.vxs, solver.vys)
+    viscosity_impulses(
+        solver.xs, solver.ys, solver.vxs, solver.vys, n, grid.particle_cell, grid.cell_start, grid.nx, grid.ny,
+        solver.kernel_radius, dt, solver.sigma, solver.beta, solver.pair_limit, solver.new_velocity, awake,
+    )
 
 
 @nb.njit(cache=True)
@@ -316,9 +375,17 @@ class ClavetSolver:
         self.near_pressure = np.zeros(capacity)
         self.displacement = np.zeros((capacity, 2))
         self.new_velocity = np.zeros((capacity, 2))
+        self.xs = np.zeros(capacity)
+        self.ys = np.zeros(capacity)
+        self.vxs = np.zeros(capacity)
+        self.vys = np.zeros(capacity)
 
-    def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray) -> None:
-        """Move particles toward rest density (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`."""
+    def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
+        """Move particles toward rest density (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
+        only ``awake`` particles move, the densities and pressures of ``active`` ones are computed
+        (default: the awake ones)."""
+        if active is None:
+            active = awake
         n = particles.count
         self._reserve(particles.capacity)
         nb_ = neighbours
@@ -329,50 +396,52 @@ class ClavetSolver:
         total = self.total_pressure
         total[:n] = carried[:n]
         self.near_pressure[:n] = 0.0
-        table = (particles.position, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
-                 self.kernel_radius)
+        xs, ys = self.xs, self.ys
+        grid = (n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
+        split_columns(particles.position, n, xs, ys)
         if memory > 0.0:
             # warm start: first move by the pressure carried from the last steps, so the passes
             # below correct only what that pressure leaves (the residual), not the whole weight
             relax_positions(
-                *table, dt, carried, self.near_pressure, contacts.count, contacts.distance,
+                xs, ys, particles.ids, *grid, dt, carried, self.near_pressure, contacts.count, contacts.distance,
                 contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
             )
+            split_columns(particles.position, n, xs, ys)
             self.displaced[:n] = carried[:n]
         else:
             self.displaced[:n] = 0.0
         self.last_iterations = 0
         for iteration in range(self.iterations):
             compute_densities(
-                *table, contacts.count, contacts.distance, contacts.normal, self.table,
-                self.density, self.near_density, self.response,
+                xs, ys, *grid, contacts.count, contacts.distance, contacts.normal, self.table,
+                self.density, self.near_density, self.response, active, self.rest_density,
             )
             update_pressures(
                 n, self.density, self.near_density, self.response, dt, self.rest_density,
                 self.rest_near_density, self.params["relaxation"], self.params["near_stiffness"],
-                total, self.displaced, self.pressure_step, self.near_pressure, awake,
+                total, self.displaced, self.pressure_step, self.near_pressure, active,
             )
             self.last_iterations = iteration + 1
             compression = mean_compression(self.density, n, self.rest_density)
             if compression < self.tolerance and iteration + 1 >= self.min_iterations:
                 break
             relax_positions(
-                *table, dt, self.pressure_step, self.near_pressure, contacts.count,
+                xs, ys, particles.ids, *grid, dt, self.pressure_step, self.near_pressure, contacts.count,
                 contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
             )
+            split_columns(particles.position, n, xs, ys)
         # the carried pressure follows the solved one slowly (an integral term: a deep column
         # ends up held by pressure, not by compression; too fast a follower rings)
         carried[:n] += memory * (total[:n] - carried[:n])
-        if n:
-            error = self.density[:n] / self.rest_density - 1.0
-            self.max_density_error = float(np.max(error))
-            self.mean_density_error = float(np.mean(np.abs(error)))
+        if n and active[:n].any():
+            self.max_density_error, self.mean_density_error = density_errors(self.density, n, self.rest_density,
+                                                                             active)
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """Pairwise viscosity impulses on the velocities (after ``v = (x - x_prev) / dt``)."""
@@ -380,11 +449,7 @@ class ClavetSolver:
         self._reserve(particles.capacity)
         nb_ = neighbours
         if self.has_viscosity:
-            viscosity_impulses(
-                particles.position, particles.velocity, particles.ids, n, nb_.particle_cell, nb_.cell_start,
-                nb_.nx, nb_.ny, self.kernel_radius, dt, self.sigma, self.beta, self.pair_limit,
-                self.new_velocity, awake,
-            )
+            pair_viscosity(particles, nb_, self, dt, awake)
             particles.velocity[:n] = self.new_velocity[:n]
         if self.xsph > 0.0:
             xsph_smoothing(

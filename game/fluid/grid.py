@@ -133,7 +133,6 @@ class Grid:
             gather_rows(array, order, n, self._rows)
         gather_values(particles.pressure, order, n, self._values)
         gather_values(particles.ids, order, n, self._ints)
-        calm = particles.calm
-        self._ints[:n] = calm[order[:n]]
-        calm[:n] = self._ints[:n]
+        for small in (particles.calm, particles.awake, particles.active):
+            small[:n] = small[order[:n]]  # fancy indexing copies before it assigns
         assign_cells(self.cell_start, self.cell_count, self.particle_cell)

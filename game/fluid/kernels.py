@@ -81,3 +81,24 @@ def xsph_smoothing(position, velocity, count, particle_cell, cell_start, nx, ny,
         else:
             new_velocity[i, 0] = velocity[i, 0]
             new_velocity[i, 1] = velocity[i, 1]
+
+
+@nb.njit(cache=True)
+def density_errors(density, count, rest_density, active):
+    """(largest, mean absolute) relative deviation rho / rho_0 - 1 over the active particles, in a
+    fixed order (sleeping water far from moving water has no density computed)."""
+    largest = -math.inf
+    total = 0.0
+    counted = 0
+    inv = 1.0 / rest_density
+    for i in range(count):
+        if not active[i]:
+            continue
+        e = density[i] * inv - 1.0
+        if e > largest:
+            largest = e
+        total += abs(e)
+        counted += 1
+    if counted == 0:
+        return 0.0, 0.0
+    return largest, total / counted

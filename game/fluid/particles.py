@@ -18,7 +18,7 @@ import numpy as np
 # Arrays that travel with a particle when slots are permuted or compacted. Work arrays that
 # are recomputed every step (density, displacement, contacts) are not listed: they need no
 # moving. ``pressure`` is carried because the solvers warm-start from it.
-CARRIED = ("position", "previous", "velocity", "pressure", "ids", "calm")
+CARRIED = ("position", "previous", "velocity", "pressure", "ids", "calm", "awake", "active")
 
 
 class Particles:
@@ -39,6 +39,10 @@ class Particles:
         self.ids = np.zeros(capacity, dtype=np.int64)
         # steps this particle has been slower than the sleep threshold (sleeping regions)
         self.calm = np.zeros(capacity, dtype=np.int32)
+        # sleeping regions (game/fluid/sleep.py): an awake particle moves; an active one (awake, or
+        # asleep next to awake ones) has its density and pressure computed for its neighbours
+        self.awake = np.ones(capacity, dtype=np.bool_)
+        self.active = np.ones(capacity, dtype=np.bool_)
         if old is not None:
             n = self.count
             for name, array in old.items():
@@ -65,6 +69,8 @@ class Particles:
         self.velocity[s] = velocities
         self.pressure[s] = 0.0
         self.calm[s] = 0
+        self.awake[s] = True
+        self.active[s] = True
         self.ids[s] = np.arange(self.next_id, self.next_id + k)
         self.next_id += k
         self.count += k

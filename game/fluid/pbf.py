@@ -38,8 +38,8 @@ import numba as nb
 import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
-from game.fluid.clavet import apply_displacement, viscosity_impulses
-from game.fluid.kernels import row_range, separation_direction, xsph_smoothing
+from game.fluid.clavet import apply_displacement, pair_viscosity
+from game.fluid.kernels import density_errors, row_range, separation_direction, xsph_smoothing
 
 COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
 # No iteration moves a particle faster than this (m/s): an overlap from an emitter or a squeeze
@@ -52,7 +52,7 @@ MIN_DENOMINATOR = 0.25
 @nb.njit(parallel=True, cache=True)
 def constraint_pass(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius,
                     contact_count, contact_distance, contact_normal, table, rest_density, softness,
-                    min_denominator, relaxation, weight, multiplier, step, density, awake):
+                    min_denominator, relaxation, weight, multiplier, step, density, awake, active):
     """Density, constraint and multiplier update of every particle (eq. 1, 11).
 
     ``multiplier`` holds the scaled multiplier accumulated so far this step and receives the
@@ -65,6 +65,10 @@ def constraint_pass(position, ids, count, particle_cell, cell_start, nx, ny, ker
     h2 = h * h
     inv_rest = 1.0 / rest_density
     for i in nb.prange(count):
+        if not active[i]:  # asleep, far from awake water: no neighbour needs its density
+            density[i] = rest_density
+            step[i] = 0.0
+            continue
         xi = position[i, 0]
         yi = position[i, 1]
         rho = 0.0
@@ -274,22 +278,6 @@ def vorticity_confinement(position, velocity, count, particle_cell, cell_start, 
         new_velocity[i, 1] -= dt * a * nx_
 
 
-@nb.njit(cache=True)
-def density_errors(density, count, rest_density):
-    """(largest, mean absolute) relative deviation rho / rho_0 - 1 over the particles, fixed order."""
-    if count == 0:
-        return 0.0, 0.0
-    largest = -math.inf
-    total = 0.0
-    inv = 1.0 / rest_density
-    for i in range(count):
-        e = density[i] * inv - 1.0
-        if e > largest:
-            largest = e
-        total += abs(e)
-    return largest, total / count
-
-
 class PBFSolver:
     """Position based fluids for particles of the given spacing.
 
@@ -341,6 +329,10 @@ class PBFSolver:
         self.step = np.zeros(capacity)
         self.displacement = np.zeros((capacity, 2))
         self.new_velocity = np.zeros((capacity, 2))
+        self.xs = np.zeros(capacity)
+        self.ys = np.zeros(capacity)
+        self.vxs = np.zeros(capacity)
+        self.vys = np.zeros(capacity)
         self.vorticity = np.zeros(capacity)
 
     def _move(self, particles, neighbours, contacts, step, scorr_k, awake) -> None:
@@ -356,8 +348,12 @@ class PBFSolver:
             particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
         )
 
-    def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray) -> None:
-        """Project the density constraints (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`."""
+    def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
+        """Project the density constraints (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
+        only ``awake`` particles move and update their multipliers (a sleeping one holds the
+        multiplier it fell asleep with), the densities of ``active`` ones are computed."""
+        if active is None:
+            active = awake
         n = particles.count
         self._reserve(particles.capacity)
         nb_ = neighbours
@@ -384,12 +380,18 @@ class PBFSolver:
                 particles.position, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
                 self.kernel_radius, contacts.count, contacts.distance, contacts.normal, self.table,
                 self.rest_density, self.softness, MIN_DENOMINATOR * self.rest_density, self.relaxation, weight,
-                multiplier, self.step, self.density, awake,
+                multiplier, self.step, self.density, awake, active,
             )
             self._move(particles, neighbours, contacts, self.step, self.scorr_k, awake)
             self.last_iterations += 1
-        carried[:n] = multiplier[:n]
-        self.max_density_error, self.mean_density_error = density_errors(self.density, n, self.rest_density)
+        if self.warm_start > 0.0 and not awake[:n].all():
+            # a sleeping particle's multiplier went through the warm start only: keep it whole
+            carried[:n] = np.where(awake[:n], multiplier[:n], carried[:n])
+        else:
+            carried[:n] = multiplier[:n]
+        if active[:n].any():
+            self.max_density_error, self.mean_density_error = density_errors(self.density, n, self.rest_density,
+                                                                             active)
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """Vorticity confinement, pairwise viscosity and XSPH on the velocities (after ``v = (x - x_prev) / dt``)."""
@@ -405,10 +407,7 @@ class PBFSolver:
             )
             particles.velocity[:n] = self.new_velocity[:n]
         if self.has_viscosity:
-            viscosity_impulses(
-                particles.position, particles.velocity, particles.ids, *grid, dt, self.sigma, self.beta,
-                self.pair_limit, self.new_velocity, awake,
-            )
+            pair_viscosity(particles, nb_, self, dt, awake)
             particles.velocity[:n] = self.new_velocity[:n]
         if self.xsph > 0.0:
             xsph_smoothing(
