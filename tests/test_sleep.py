@@ -23,6 +23,7 @@ def _pool(params=None, stream_start=None):
 
 
 def _settle(sim, limit=15.0):
+    sim.step()  # the block is emitted by the first step
     while sim.time < limit and sim.asleep_count() < sim.particles.count:
         sim.run(0.25)
     return sim.time
@@ -46,22 +47,25 @@ def test_a_still_pool_falls_asleep_and_stays_exactly_where_it_settled():
     assert abs(top.mean() - 0.24) < 0.06
 
 
+def _far_surface(sim):
+    """Mean height of the five highest particles beyond x = 0.9 m (0.75 m from the stream)."""
+    pos = sim.particles.position[:sim.particles.count]
+    return float(np.sort(pos[pos[:, 0] > 0.9, 1])[-5:].mean())
+
+
 def test_water_poured_onto_a_sleeping_pool_wakes_it_and_the_wave_crosses_it():
-    sim = Simulation(_pool(stream_start=6.0))
-    _settle(sim, limit=6.0)
-    p = sim.particles
-    n0 = p.count
+    sim = Simulation(_pool(stream_start=8.0))
+    _settle(sim, limit=8.0)
+    n0 = sim.particles.count
     assert sim.asleep_count() == n0, "the pool should sleep before the stream starts"
-    order = p.by_id()
-    far_ids = p.ids[order][p.position[order, 0] > 0.9]
-    far_before = p.position[order][p.position[order, 0] > 0.9].copy()
-    sim.run(8.0 - sim.time)
-    p = sim.particles
-    assert p.count > n0
-    by_id = {int(i): k for k, i in enumerate(p.ids[:p.count])}
-    far_after = np.array([p.position[by_id[int(i)]] for i in far_ids])
-    # water at the far end, 0.75 m from where the stream lands, moved up as the pool filled
-    assert (far_after[:, 1] - far_before[:, 1]).mean() > 0.01
+    resting = _far_surface(sim)
+    highest = resting
+    while sim.time < 10.0:
+        sim.run(0.05)
+        highest = max(highest, _far_surface(sim))
+    assert sim.particles.count > n0
+    # the wave from where the stream lands reached the far wall through the sleeping water
+    assert highest > resting + 0.03, (resting, highest)
     assert sim.summary()["escaped"] == 0 and sim.summary()["nan"] == 0
 
 

@@ -38,7 +38,7 @@ import numba as nb
 import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
-from game.fluid.clavet import apply_displacement, pair_viscosity
+from game.fluid.clavet import FAST, apply_displacement, pair_viscosity, split_columns
 from game.fluid.kernels import density_errors, row_range, separation_direction, xsph_smoothing
 
 COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
@@ -49,8 +49,8 @@ CORRECTION_SPEED = 20.0
 MIN_DENOMINATOR = 0.25
 
 
-@nb.njit(parallel=True, cache=True)
-def constraint_pass(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius,
+@nb.njit(parallel=True, cache=True, fastmath=FAST)
+def constraint_pass(xs, ys, count, particle_cell, cell_start, nx, ny, kernel_radius,
                     contact_count, contact_distance, contact_normal, table, rest_density, softness,
                     min_denominator, relaxation, weight, multiplier, step, density, awake, active):
     """Density, constraint and multiplier update of every particle (eq. 1, 11).
@@ -62,41 +62,32 @@ def constraint_pass(position, ids, count, particle_cell, cell_start, nx, ny, ker
     ``weight * jacobi + (weight - 1) * last step``.
     """
     h = kernel_radius
-    h2 = h * h
+    inv_h = 1.0 / h
     inv_rest = 1.0 / rest_density
     for i in nb.prange(count):
         if not active[i]:  # asleep, far from awake water: no neighbour needs its density
             density[i] = rest_density
             step[i] = 0.0
             continue
-        xi = position[i, 0]
-        yi = position[i, 1]
-        rho = 0.0
-        neighbour_sq = 0.0
+        xi = xs[i]
+        yi = ys[i]
+        rho = -1.0  # the particle itself adds (1 - 0)^2 = 1 (branch-free loop, as in clavet)
+        neighbour_sq = -1.0
         sx = 0.0
         sy = 0.0
         cell = particle_cell[i]
         for dy in range(-1, 2):
             lo, hi = row_range(cell_start, nx, ny, cell, dy)
             for j in range(lo, hi):
-                if j == i:
-                    continue
-                rx = position[j, 0] - xi
-                ry = position[j, 1] - yi
-                r2 = rx * rx + ry * ry
-                if r2 >= h2:
-                    continue
-                r = math.sqrt(r2)
-                if r < COINCIDENT:
-                    ux, uy = separation_direction(ids[i], ids[j])
-                else:
-                    ux = rx / r
-                    uy = ry / r
-                w = 1.0 - r / h
+                rx = xs[j] - xi
+                ry = ys[j] - yi
+                r = math.sqrt(rx * rx + ry * ry)
+                w = max(1.0 - r * inv_h, 0.0)
                 rho += w * w
                 neighbour_sq += w * w
-                sx += w * ux
-                sy += w * uy
+                along = w / max(r, COINCIDENT)  # zero for the particle itself
+                sx += along * rx
+                sy += along * ry
         for k in range(contact_count[i]):
             d = contact_distance[i, k]
             rho += wall_lookup(table, d, h, DENSITY)
@@ -136,8 +127,45 @@ def artificial_pressure(w, scorr_k, scorr_n, inv_w_dq):
     return -scorr_k * value
 
 
-@nb.njit(parallel=True, cache=True)
-def displacement_pass(position, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, scale,
+@nb.njit(cache=True)
+def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_radius, scale, step,
+                          scorr_k, scorr_n, inv_w_dq):
+    """The pair correction of particle ``i`` when a neighbour sits at its very point, such pairs
+    separated along a deterministic direction (rare, so it may branch)."""
+    h = kernel_radius
+    h2 = h * h
+    dx = 0.0
+    dy_ = 0.0
+    li = step[i]
+    cell = particle_cell[i]
+    for dy in range(-1, 2):
+        lo, hi = row_range(cell_start, nx, ny, cell, dy)
+        for j in range(lo, hi):
+            if j == i:
+                continue
+            rx = xs[j] - xs[i]
+            ry = ys[j] - ys[i]
+            r2 = rx * rx + ry * ry
+            if r2 >= h2:
+                continue
+            r = math.sqrt(r2)
+            if r < COINCIDENT:
+                ux, uy = separation_direction(ids[i], ids[j])
+            else:
+                ux = rx / r
+                uy = ry / r
+            w = 1.0 - r / h
+            coefficient = li + step[j]
+            if scorr_k > 0.0:
+                coefficient += artificial_pressure(w, scorr_k, scorr_n, inv_w_dq)
+            magnitude = scale * coefficient * w
+            dx += magnitude * ux
+            dy_ += magnitude * uy
+    return dx, dy_
+
+
+@nb.njit(parallel=True, cache=True, fastmath=FAST)
+def displacement_pass(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, scale,
                       step, scorr_k, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal,
                       table, displacement, contact_push, awake, max_move):
     """The gathered position correction of every particle (eq. 12): pairs, then walls.
@@ -146,39 +174,36 @@ def displacement_pass(position, ids, count, particle_cell, cell_start, nx, ny, k
     ``max_move`` is shortened to it, and the walls' share written to ``contact_push`` with it.
     """
     h = kernel_radius
-    h2 = h * h
+    inv_h = 1.0 / h
+    close2 = COINCIDENT * COINCIDENT
     for i in nb.prange(count):
         dx = 0.0
         dy_ = 0.0
         li = step[i]
         if awake[i]:
-            xi = position[i, 0]
-            yi = position[i, 1]
+            xi = xs[i]
+            yi = ys[i]
+            close = 0  # candidates at this very point, the particle itself included
             cell = particle_cell[i]
             for dy in range(-1, 2):
                 lo, hi = row_range(cell_start, nx, ny, cell, dy)
                 for j in range(lo, hi):
-                    if j == i:
-                        continue
-                    rx = position[j, 0] - xi
-                    ry = position[j, 1] - yi
+                    rx = xs[j] - xi
+                    ry = ys[j] - yi
                     r2 = rx * rx + ry * ry
-                    if r2 >= h2:
-                        continue
                     r = math.sqrt(r2)
-                    if r < COINCIDENT:
-                        ux, uy = separation_direction(ids[i], ids[j])
-                    else:
-                        ux = rx / r
-                        uy = ry / r
-                    w = 1.0 - r / h
+                    w = max(1.0 - r * inv_h, 0.0)
                     coefficient = li + step[j]
                     if scorr_k > 0.0:
                         coefficient += artificial_pressure(w, scorr_k, scorr_n, inv_w_dq)
-                    # a negative coefficient (compression) moves i away from j
-                    magnitude = scale * coefficient * w
-                    dx += magnitude * ux
-                    dy_ += magnitude * uy
+                    # a negative coefficient (compression) moves i away from j; zero for i itself
+                    magnitude = scale * coefficient * w / max(r, COINCIDENT)
+                    dx += magnitude * rx
+                    dy_ += magnitude * ry
+                    close += 1 if r2 < close2 else 0
+            if close > 1:
+                dx, dy_ = coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, h, scale, step,
+                                                scorr_k, scorr_n, inv_w_dq)
             for k in range(contact_count[i]):
                 magnitude = -scale * li * wall_lookup(table, contact_distance[i, k], h, PUSH)
                 dx += magnitude * contact_normal[i, k, 0]
@@ -339,7 +364,7 @@ class PBFSolver:
         n = particles.count
         nb_ = neighbours
         displacement_pass(
-            particles.position, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
+            self.xs, self.ys, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
             self.kernel_radius, self.scale, step, scorr_k, self.scorr_n, self.inv_w_dq, contacts.count,
             contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
             self.max_move,
@@ -347,6 +372,7 @@ class PBFSolver:
         apply_displacement(
             particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
         )
+        split_columns(particles.position, n, self.xs, self.ys)
 
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
         """Project the density constraints (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
@@ -359,6 +385,7 @@ class PBFSolver:
         nb_ = neighbours
         self.max_move = min(0.25 * self.kernel_radius, CORRECTION_SPEED * dt)
         contacts.push[:n] = 0.0  # what the walls give this substep, for the coupling
+        split_columns(particles.position, n, self.xs, self.ys)
         carried = particles.pressure  # the scaled multipliers of the last step, permuted with the particles
         multiplier = self.multiplier
         if self.warm_start > 0.0:
@@ -377,7 +404,7 @@ class PBFSolver:
             elif iteration > 1:
                 weight = 4.0 / (4.0 - rho2 * weight)
             constraint_pass(
-                particles.position, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
+                self.xs, self.ys, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
                 self.kernel_radius, contacts.count, contacts.distance, contacts.normal, self.table,
                 self.rest_density, self.softness, MIN_DENOMINATOR * self.rest_density, self.relaxation, weight,
                 multiplier, self.step, self.density, awake, active,
