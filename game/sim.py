@@ -339,7 +339,7 @@ class Simulation:
 
     def _work(self, capacity: int) -> None:
         self.keep = np.ones(capacity, dtype=np.bool_)
-        self.hit_body = np.full(capacity, -1, dtype=np.int64)
+        self.hit_body = np.full(capacity, -1, dtype=np.int32)
         self.hit_move = np.zeros((capacity, 2))
         self.hit_point = np.zeros((capacity, 2))
 

@@ -111,9 +111,11 @@ class Contacts:
         if capacity <= self.capacity:
             return
         self.capacity = capacity
+        # single precision: a contact is within one kernel radius, so 7 digits resolve it to well
+        # under a micrometre, and the store is half the size (it is the largest per-particle one)
         self.count = np.zeros(capacity, dtype=np.int32)
-        self.distance = np.zeros((capacity, MAX_CONTACTS))
-        self.normal = np.zeros((capacity, MAX_CONTACTS, 2))
+        self.distance = np.zeros((capacity, MAX_CONTACTS), dtype=np.float32)
+        self.normal = np.zeros((capacity, MAX_CONTACTS, 2), dtype=np.float32)
         self.owner = np.zeros((capacity, MAX_CONTACTS), dtype=np.int32)
-        self.point = np.zeros((capacity, MAX_CONTACTS, 2))
-        self.push = np.zeros((capacity, MAX_CONTACTS, 2))
+        self.point = np.zeros((capacity, MAX_CONTACTS, 2), dtype=np.float32)
+        self.push = np.zeros((capacity, MAX_CONTACTS, 2), dtype=np.float32)

@@ -374,11 +374,12 @@ class ClavetSolver:
         self.pressure_step = np.zeros(capacity)
         self.near_pressure = np.zeros(capacity)
         self.displacement = np.zeros((capacity, 2))
-        self.new_velocity = np.zeros((capacity, 2))
+        self.new_velocity = self.displacement  # the relaxation and the velocity passes take turns
         self.xs = np.zeros(capacity)
         self.ys = np.zeros(capacity)
-        self.vxs = np.zeros(capacity)
-        self.vys = np.zeros(capacity)
+        # the velocity columns of the viscosity pass reuse two arrays the relaxation fills afresh
+        self.vxs = self.response
+        self.vys = self.displaced
 
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
         """Move particles toward rest density (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;

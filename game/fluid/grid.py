@@ -114,11 +114,13 @@ class Grid:
     def _scratch(self, capacity: int) -> None:
         if len(self._order) < capacity:
             self._order = np.zeros(capacity, dtype=np.int64)
-            self._cell = np.zeros(capacity, dtype=np.int64)
-            self._rows = np.zeros((capacity, 2))
-            self._values = np.zeros(capacity)
-            self._ints = np.zeros(capacity, dtype=np.int64)
             self.particle_cell = np.zeros(capacity, dtype=np.int64)
+            # scratch, one buffer seen three ways (the gathers run one after another); the sort's
+            # per-slot cells go in particle_cell, which is filled again once the slots are sorted
+            self._rows = np.zeros((capacity, 2))
+            self._values = self._rows.reshape(-1)[:capacity]
+            self._ints = self._rows.reshape(-1).view(np.int64)[:capacity]
+            self._cell = self.particle_cell
 
     def sort(self, particles) -> None:
         """Bin the alive particles and permute every carried array into canonical cell order."""

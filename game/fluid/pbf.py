@@ -353,11 +353,13 @@ class PBFSolver:
         self.multiplier = np.zeros(capacity)
         self.step = np.zeros(capacity)
         self.displacement = np.zeros((capacity, 2))
-        self.new_velocity = np.zeros((capacity, 2))
+        self.new_velocity = self.displacement  # the relaxation and the velocity passes take turns
         self.xs = np.zeros(capacity)
         self.ys = np.zeros(capacity)
-        self.vxs = np.zeros(capacity)
-        self.vys = np.zeros(capacity)
+        # the velocity columns of the viscosity pass reuse two arrays the projection sets afresh
+        # (the multipliers are carried in ``particles.pressure`` between steps)
+        self.vxs = self.step
+        self.vys = self.multiplier
         self.vorticity = np.zeros(capacity)
 
     def _move(self, particles, neighbours, contacts, step, scorr_k, awake) -> None:
