@@ -51,8 +51,10 @@ def test_the_position_correction_conserves_momentum():
     awake = np.ones(n, dtype=np.bool_)
     solver._reserve(n)
     step = np.random.default_rng(2).uniform(-0.05, 0.0, n)
+    xs = np.ascontiguousarray(particles.position[:n, 0])
+    ys = np.ascontiguousarray(particles.position[:n, 1])
     displacement_pass(
-        particles.position, particles.ids, n, grid.particle_cell, grid.cell_start, grid.nx, grid.ny,
+        xs, ys, particles.ids, n, grid.particle_cell, grid.cell_start, grid.nx, grid.ny,
         solver.kernel_radius, solver.scale, step, 0.0, 4, solver.inv_w_dq, contacts.count, contacts.distance,
         contacts.normal, solver.table, solver.displacement, contacts.push, awake, 1.0,
     )

@@ -52,6 +52,8 @@ def _level(case: Case, solver: str, spacing: float, iterations: int | None):
     params = dict(fluid.params_dict()) if fluid.solver == level.fluid.solver else {}
     if iterations is not None:
         params["iterations"] = float(iterations)
+    # the cases measure the solver: water that has settled must not stop being measured by sleeping
+    params["sleep_speed"] = 0.0
     fluid = replace(fluid, params=tuple(sorted(params.items())))
     return replace(level, fluid=fluid)
 

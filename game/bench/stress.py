@@ -118,6 +118,7 @@ def tank_scenes(quick: bool) -> list[Scene]:
     at the default step."""
     def tank(dt, world, spacing, depth, settle, window):
         level = _level(world, spacing, [_block(0.0, 0.0, world[0], depth)], name="still tank")
+        level["fluid"]["params"] = {"sleep_speed": 0.0}  # the solver's own stillness, not sleep's
         return Scene(f"still tank dt={_fmt_dt(dt)}" + (" (small)" if spacing > 0.015 else ""), "tank",
                      f"water at rest in a closed {world[0]:g} x {world[1]:g} m tank, {depth:g} m deep", level,
                      settle + window, dt, settle=settle)
