@@ -818,11 +818,12 @@ def _dispatchers():
     import game.fluid.grid
     import game.fluid.kernels
     import game.fluid.pbf
+    import game.fluid.sleep
     import game.physics.sweep
     import game.sim
 
     modules = (game.fluid.boundary, game.fluid.clavet, game.fluid.grid, game.fluid.kernels, game.fluid.pbf,
-               game.physics.sweep, game.sim)
+               game.fluid.sleep, game.physics.sweep, game.sim)
     seen = []
     for module in modules:
         for value in vars(module).values():
@@ -836,34 +837,46 @@ def warm_up(solvers=None, notice=None) -> int:
     scene; returns how many kernel signatures had to be compiled in this process (0 when the cache
     served them all).
 
-    ``notice(message)`` is called, from another thread, when the warm-up is still running after
-    half a second (the cache did not serve it: numba is compiling, which takes tens of seconds the
-    first time on a machine), and once more with the time it took when it is done."""
+    ``notice(message)`` is called, from another thread, once numba has been compiling for half a
+    second (the cache did not serve a kernel: the first start on a machine takes tens of seconds),
+    and once more with the time it took when the warm-up is done. Loading from the cache, however
+    slow, says nothing."""
     import threading
 
     start = time.perf_counter()
+    before = _compiled_count()
     told = threading.Event()
+    done = threading.Event()
 
-    def slow():
-        told.set()
-        notice("compiling the simulation kernels (only the first time on this machine, "
-               "about 30 s for one solver on 2 cores)...")
+    def watch():
+        while not done.wait(0.1):
+            if time.perf_counter() - start >= 0.5 and _compiled_count() > before:
+                told.set()
+                notice("compiling the simulation kernels (only the first time on this machine, "
+                       "about 30 s for one solver on 2 cores)...")
+                return
 
-    timer = threading.Timer(0.5, slow) if notice else None
-    if timer:
-        timer.daemon = True
-        timer.start()
+    watcher = threading.Thread(target=watch, daemon=True) if notice else None
+    if watcher:
+        watcher.start()
     try:
-        compiled = _compile(solvers)
+        _compile(solvers)
     finally:
-        if timer:
-            timer.cancel()
+        done.set()
+        if watcher:
+            watcher.join()
+    compiled = _compiled_count() - before
     if notice and told.is_set():
         notice(f"compiled {compiled} kernels in {time.perf_counter() - start:.0f} s (cached for the next start)")
     return compiled
 
 
-def _compile(solvers) -> int:
+def _compiled_count() -> int:
+    """Kernel signatures compiled (not loaded from the cache) in this process so far."""
+    return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())
+
+
+def _compile(solvers) -> None:
     from game.level import parse_level
 
     level = parse_level({
@@ -888,4 +901,3 @@ def _compile(solvers) -> int:
         sim = Simulation(level, solver=solver)
         sim.run(2 * sim.dt)
         sim.summary()
-    return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())

@@ -51,11 +51,19 @@ def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monke
     import game.sim as simmod
 
     said = []
-    monkeypatch.setattr(simmod, "_compile", lambda solvers: (time.sleep(0.8), 7)[1])
-    assert simmod.warm_up(["clavet"], notice=said.append) == 7
-    assert len(said) == 2 and "compiling" in said[0] and "compiled 7 kernels" in said[1]
+    compiled = [0]
+
+    def compiling(solvers):  # numba compiling one kernel after another
+        for _ in range(8):
+            time.sleep(0.1)
+            compiled[0] += 1
+
+    monkeypatch.setattr(simmod, "_compiled_count", lambda: compiled[0])
+    monkeypatch.setattr(simmod, "_compile", compiling)
+    assert simmod.warm_up(["clavet"], notice=said.append) == 8
+    assert len(said) == 2 and "compiling" in said[0] and "compiled 8 kernels" in said[1]
     said.clear()
-    monkeypatch.setattr(simmod, "_compile", lambda solvers: 0)
+    # a slow load from the cache compiles nothing: no notice, however long it takes
+    monkeypatch.setattr(simmod, "_compile", lambda solvers: time.sleep(0.8))
     assert simmod.warm_up(["clavet"], notice=said.append) == 0
-    time.sleep(0.7)  # the notice would have fired by now
     assert said == []
