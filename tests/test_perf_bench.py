@@ -43,3 +43,27 @@ def test_bench_perf_writes_its_report(tmp_path):
     for name in ("ms-per-frame.png", "us-per-particle-step.png", "phases.png"):
         assert (folder / name).stat().st_size > 1000
     assert out["summary"]["scaling_ratio"] > 0
+
+
+def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monkeypatch):
+    import time
+
+    import game.sim as simmod
+
+    said = []
+    compiled = [0]
+
+    def compiling(solvers):  # numba compiling one kernel after another
+        for _ in range(8):
+            time.sleep(0.1)
+            compiled[0] += 1
+
+    monkeypatch.setattr(simmod, "_compiled_count", lambda: compiled[0])
+    monkeypatch.setattr(simmod, "_compile", compiling)
+    assert simmod.warm_up(["clavet"], notice=said.append) == 8
+    assert len(said) == 2 and "compiling" in said[0] and "compiled 8 kernels" in said[1]
+    said.clear()
+    # a slow load from the cache compiles nothing: no notice, however long it takes
+    monkeypatch.setattr(simmod, "_compile", lambda solvers: time.sleep(0.8))
+    assert simmod.warm_up(["clavet"], notice=said.append) == 0
+    assert said == []
