@@ -24,7 +24,8 @@ class ColliderSet:
     """Flat arrays of shapes plus the static raster.
 
     ``kind, radius, body, group, friction, elasticity`` have one entry per shape;
-    ``a`` and ``b`` hold circle centre / segment ends; polygons use ``vertex_start`` and
+    ``a`` and ``b`` hold circle centre / segment ends / a polygon's box (lowest and highest
+    corner, without the radius); polygons use ``vertex_start`` and
     ``vertex_count`` into ``vertices`` (counter-clockwise); ``outer[v]`` is True when the edge
     from vertex ``v`` to the next one of its polygon is part of the collider's outline, False
     when it is shared with another convex piece of the same collider (inside the solid).
@@ -70,6 +71,10 @@ class ColliderSet:
                 self.vertex_start[k] = len(vertices)
                 self.vertex_count[k] = len(points)
                 vertices.extend(points)
+                # a polygon's a and b hold its box (shape frame, without the radius): the kernels
+                # skip a polygon whose box is out of reach before testing its edges
+                self.a[k] = (min(x for x, _ in points), min(y for _, y in points))
+                self.b[k] = (max(x for x, _ in points), max(y for _, y in points))
         self.vertices = np.array(vertices, dtype=np.float64).reshape(-1, 2)
         self.outer = outline_edges(self.kind, self.body, self.group, self.vertices, self.vertex_start,
                                    self.vertex_count)

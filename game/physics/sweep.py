@@ -23,7 +23,7 @@ import math
 import numba as nb
 import numpy as np
 
-from game.physics.colliders import CIRCLE, SEGMENT
+from game.physics.colliders import CIRCLE, POLYGON, SEGMENT
 
 NO_HIT = 2.0
 SWEEP_PASSES = 3
@@ -214,6 +214,18 @@ def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, verte
     return best_d - radius[k], best_nx, best_ny
 
 
+@nb.njit(cache=True, inline="always")
+def box_gap(k, px, py, kind, radius, a, b):
+    """A lower bound of the distance from p to polygon k: how far p lies outside the polygon's box
+    grown by its radius, along the farther axis (0 inside the box, and for other shapes)."""
+    if kind[k] != POLYGON:
+        return 0.0
+    r = radius[k]
+    gx = max(a[k, 0] - r - px, px - b[k, 0] - r)
+    gy = max(a[k, 1] - r - py, py - b[k, 1] - r)
+    return max(gx, gy, 0.0)
+
+
 @nb.njit(cache=True)
 def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny).
@@ -227,6 +239,9 @@ def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_star
         return ray_circle(sx, sy, dx, dy, a[k, 0], a[k, 1], r)
     if kind[k] == SEGMENT:
         return ray_capsule(sx, sy, dx, dy, a[k, 0], a[k, 1], b[k, 0], b[k, 1], r)
+    if (min(sx, ex) > b[k, 0] + r or max(sx, ex) < a[k, 0] - r
+            or min(sy, ey) > b[k, 1] + r or max(sy, ey) < a[k, 1] - r):
+        return NO_HIT, 0.0, 0.0  # the move's box misses the polygon's grown box
     sd, _, _ = signed_distance(k, sx, sy, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
     if sd < grow:
         return NO_HIT, 0.0, 0.0  # starts inside: the push-out handles it
@@ -333,6 +348,8 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
         c = cy * gnx + cx
         for m in range(cell_start[c], cell_start[c + 1]):
             k = cell_shapes[m]
+            if box_gap(k, px, py, kind, radius, a, b) >= best_d:
+                continue
             d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count,
                                         outer)
             if d < best_d:
@@ -343,6 +360,8 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
         if out_of_reach(px, py, body_current, q, grow):
             continue
         lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
+        if box_gap(k, lx, ly, kind, radius, a, b) >= best_d:
+            continue
         d, nx, ny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
         if d < best_d:
             wx, wy = rotate(nx, ny, body_current[q, 2])
@@ -541,6 +560,8 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
         for m in range(total):
             if m < hi - lo:
                 k = cell_shapes[lo + m]
+                if box_gap(k, px, py, kind, radius, a, b) >= reach:
+                    continue
                 d, nx, ny = signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count,
                                             outer)
             else:
@@ -549,6 +570,8 @@ def find_contacts(position, count, reach, kind, radius, a, b, vertices, vertex_s
                 if out_of_reach(px, py, body_current, q, reach):
                     continue
                 lx, ly = to_local(px, py, body_current[q, 0], body_current[q, 1], body_current[q, 2])
+                if box_gap(k, lx, ly, kind, radius, a, b) >= reach:
+                    continue
                 d, lnx, lny = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start,
                                               vertex_count, outer)
                 nx, ny = rotate(lnx, lny, body_current[q, 2])
