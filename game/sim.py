@@ -35,10 +35,10 @@ import numpy as np
 from game.fluid.boundary import Contacts
 from game.fluid.clavet import ClavetSolver
 from game.fluid.grid import Grid
-from game.fluid.sleep import Sleep
 from game.fluid.particles import Particles
 from game.fluid.pbf import PBFSolver
 from game.fluid.presets import parameter_table, resolve_params
+from game.fluid.sleep import Sleep
 from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
 from game.physics.colliders import ColliderSet
 from game.physics.sweep import deepest_overlap, find_contacts, sweep_particles, transforms_array
@@ -481,7 +481,7 @@ class Simulation:
     def _stirred_boxes(self) -> list[tuple[float, float, float, float]]:
         """Boxes where something moves the water, kept awake: every body that is not static, drains."""
         boxes = list(self.drain_boxes)
-        for q, entry in enumerate(self.world.bodies):
+        for entry in self.world.bodies:
             if entry.id in self.lost_bodies:
                 continue
             for shape in entry.shapes:

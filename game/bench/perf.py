@@ -313,7 +313,8 @@ def write_report(folder: str, data: dict) -> None:
         {"what": "a level without bodies: coupling work", "with": s["bodies"]["phases_ms_per_frame"]["coupling"]
          + s["bodies"]["phases_ms_per_frame"]["bodies"], "without": s["no_bodies"]["phases_ms_per_frame"]["coupling"]
          + s["no_bodies"]["phases_ms_per_frame"]["bodies"]},
-        {"what": "sweep with 200 static colliders against 4 walls", "with": s["obstacles_200"]["phases_ms_per_frame"]["sweep"],
+        {"what": "sweep with 200 static colliders against 4 walls",
+         "with": s["obstacles_200"]["phases_ms_per_frame"]["sweep"],
          "without": s["walls_only"]["phases_ms_per_frame"]["sweep"]},
     ]
     sleeping = s.get("sleeping")
@@ -338,7 +339,8 @@ def write_report(folder: str, data: dict) -> None:
     lines += ["## Start-up (fresh process to the first frame of 01-vessels)", "",
               f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled)",
               f"- warm cache: {st['warm_seconds']:.1f} s ({st['warm_compiled']} compiled)", ""]
-    chart = Chart("ms per frame against particles", "particles", "ms per frame (1/60 s simulated)", logx=True, logy=True)
+    chart = Chart("ms per frame against particles", "particles", "ms per frame (1/60 s simulated)", logx=True,
+                  logy=True)
     chart.line("dam break, 3 bodies", [r["particles"] for r in scaling], [r["ms_per_frame"] for r in scaling])
     chart.line("real time (16.7 ms)", [scaling[0]["particles"], scaling[-1]["particles"]], [16.7, 16.7])
     chart.save(os.path.join(folder, "ms-per-frame.png"))

@@ -479,7 +479,7 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
         first_k = -1
         first_nx = 0.0
         first_ny = 0.0
-        for it in range(PUSH_PASSES):
+        for _ in range(PUSH_PASSES):
             d, nx, ny, k = deepest_overlap(
                 ex, ey, particle_radius, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                 cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
