@@ -54,6 +54,10 @@ def test_jet_speed_and_submerged_fraction():
     vel = np.array([[3.0, 4.0], [0.0, 5.0], [100.0, 0.0]])
     assert measure.jet_speed(pos, vel, 0.9, 1.1, 0.9, 1.1) == pytest.approx(5.0)
     assert math.isnan(measure.jet_speed(pos, vel, 5, 6, 5, 6))
+    # the horizontal part only: a jet leaving a wall at 3 m/s that gravity has given 4 m/s downwards
+    assert measure.jet_speed(pos, vel, 0.9, 1.1, 0.9, 1.1, horizontal=True) == pytest.approx(1.5)
+    leftward = np.array([[-3.0, -4.0], [-3.0, 0.0]])
+    assert measure.jet_speed(pos[:2], leftward, 0.9, 1.1, 0.9, 1.1, horizontal=True) == pytest.approx(3.0)
     assert measure.torricelli_speed(0.8) == pytest.approx(math.sqrt(2 * 9.81 * 0.8))
     assert measure.submerged_fraction((0.0, 0.0), 0.0, 0.1, 0.05) == pytest.approx(0.75, abs=0.01)
     assert measure.submerged_fraction((0.0, 0.0), math.pi / 2, 0.1, -0.05) == pytest.approx(0.25, abs=0.01)

@@ -36,12 +36,16 @@ class Case:
 
 CASES = (
     Case("dambreak", "dambreak.json", "mean relative error of the front Z(T), T <= 3 (Martin & Moyce)", 0.15, 0.35, 0.35),
-    Case("hydrostatic", "hydrostatic.json", "largest relative density deviation after settling", 0.02, 4.0, 1.5),
-    Case("vessels", "vessels.json", "surface height difference (spacings)", 2.0, 8.0, 3.0),
+    Case("hydrostatic", "hydrostatic.json", "largest relative density deviation after settling", 0.02, 2.0, 1.5),
+    Case("vessels", "vessels.json", "surface height difference (spacings)", 2.0, 4.0, 3.0),
     Case("torricelli", "torricelli.json", "relative error of the jet speed against sqrt(2 g h)", 0.10, 0.6, 0.5),
-    Case("floating", "floating.json", "largest error of a submerged fraction", 0.05, 6.0, 2.0),
-    Case("volume", "volume.json", "relative drift of the settled water's volume", 0.02, 30.0, 4.0),
+    Case("floating", "floating.json", "largest error of a submerged fraction", 0.05, 4.0, 2.0),
+    Case("volume", "volume.json", "relative drift of the settled water's volume", 0.02, 10.0, 4.0),
 )
+# The full sweep's durations are shorter than the levels' (hydrostatic 4 s, vessels 8 s, floating
+# 6 s, volume 30 s) so that its 36 settings x 6 cases finish in about 45 minutes on a shared 2-core
+# machine; each case has settled by then (docs/accuracy.md). The volume goal's 30 s are run at the
+# levels' default setting on their own (``splashbox run levels/bench/volume.json``).
 
 
 def _level(case: Case, solver: str, spacing: float, iterations: int | None):
@@ -141,22 +145,36 @@ class Vessels:
 
 
 class Torricelli:
-    """Jet speed in a window just outside the opening against sqrt(2 g h), h from the surface now."""
+    """Horizontal jet speed in the contracted jet just outside the opening against sqrt(2 g h), h
+    from the surface now (REFERENCE_DATA.md, case 4).
+
+    The opening (``HEIGHT`` 0.16 m, 8 spacings at 0.02 m) is cut in a plate ``WALL - TANK`` =
+    0.02 m thin, so it is sharp-edged: the jet contracts outside it (to about 0.6 of the opening
+    for a 2-D slot, within about one opening height) and only there does its pressure fall to the
+    air's, so that Bernoulli gives v = sqrt(2 g h). The window spans a quarter to one opening
+    height downstream of the plate, and the full height of the opening (the jet falls less than a
+    centimetre in it). The horizontal component is the efflux speed; gravity adds vertical speed
+    outside, which is not efflux.
+    """
 
     OPENING = 0.24  # centre of the opening (m)
-    WALL = 0.56
+    HEIGHT = 0.16  # height of the opening (m)
+    TANK = 1.0  # the tank's inner width: the plate starts here
+    WALL = 1.02  # the plate's outer face
+    START = 0.25  # s: the jet needs a moment to form
 
     def __init__(self, sim):
         self.ratios = []
 
     def after_step(self, sim):
-        if sim.time < 0.25:  # the jet needs a moment to form
+        if sim.time < self.START:
             return
         p = sim.particles
         pos = p.position[: p.count]
-        speed = measure.jet_speed(pos, p.velocity[: p.count], self.WALL + 0.01, self.WALL + 0.06,
-                                  self.OPENING - 0.05, self.OPENING + 0.04)
-        head = measure.surface_height(pos, sim.spacing, 0.0, 0.5) - self.OPENING
+        a = self.HEIGHT
+        speed = measure.jet_speed(pos, p.velocity[: p.count], self.WALL + 0.25 * a, self.WALL + a,
+                                  self.OPENING - 0.5 * a - 0.02, self.OPENING + 0.5 * a, horizontal=True)
+        head = measure.surface_height(pos, sim.spacing, 0.0, self.TANK) - self.OPENING
         if math.isfinite(speed) and head > 0:
             self.ratios.append(speed / measure.torricelli_speed(head))
 
@@ -218,10 +236,12 @@ def settings(quick: bool) -> list[tuple[str, float, float, int | None]]:
     from game.sim import SOLVERS
 
     dts = (1 / 60, 1 / 120, 1 / 240)
-    spacings = (0.04, 0.03) if quick else (0.03, 0.02, 0.014)
+    # the full sweep's finest spacing is the levels' own (0.02 m): 0.014 m would double its run time
+    spacings = (0.04, 0.03) if quick else (0.04, 0.03, 0.02)
     out = []
     for solver in SOLVERS:
-        iteration_counts = (None,) if solver != "pbf" else ((None,) if quick else (None, 2, 8))
+        # the full sweep: PBF at its preset's 2 iterations and at 8
+        iteration_counts = (None,) if solver != "pbf" else ((None,) if quick else (2, 8))
         for iterations in iteration_counts:
             for dt in dts:
                 for spacing in spacings:

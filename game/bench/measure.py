@@ -72,13 +72,20 @@ def uncompressed_height(count: int, spacing: float, width: float) -> float:
 
 
 def jet_speed(position: np.ndarray, velocity: np.ndarray, x_lo: float, x_hi: float, y_lo: float,
-              y_hi: float) -> float:
-    """Mean speed of the particles inside the window (the jet just outside an opening); NaN if none."""
+              y_hi: float, horizontal: bool = False) -> float:
+    """Mean speed of the particles inside the window (the jet just outside an opening); NaN if none.
+
+    With ``horizontal`` only the x component counts: the speed a jet leaves a vertical wall with.
+    Once outside, gravity adds a vertical speed that grows with the distance from the wall, which
+    the full speed would count as efflux the farther the window is.
+    """
     p = position
     inside = (p[:, 0] >= x_lo) & (p[:, 0] <= x_hi) & (p[:, 1] >= y_lo) & (p[:, 1] <= y_hi)
     if not np.any(inside):
         return math.nan
     v = velocity[inside]
+    if horizontal:
+        return float(np.mean(np.abs(v[:, 0])))
     return float(np.mean(np.hypot(v[:, 0], v[:, 1])))
 
 
