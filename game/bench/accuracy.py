@@ -43,9 +43,9 @@ CASES = (
     Case("volume", "volume.json", "relative drift of the settled water's volume", 0.02, 10.0, 4.0),
 )
 # The full sweep's durations are shorter than the levels' (hydrostatic 4 s, vessels 8 s, floating
-# 6 s, volume 30 s) so that its 36 settings x 6 cases finish in about 45 minutes on a shared 2-core
+# 6 s, volume 30 s) so that its 27 settings x 6 cases finish in about 45 minutes on a shared 2-core
 # machine; each case has settled by then (docs/accuracy.md). The volume goal's 30 s are run at the
-# levels' default setting on their own (``splashbox run levels/bench/volume.json``).
+# levels' default setting on their own (not part of the sweep).
 
 
 def _level(case: Case, solver: str, spacing: float, iterations: int | None):
