@@ -83,8 +83,10 @@ def test_each_case_runs_at_coarse_resolution_to_a_finite_error(case):
 def test_bench_accuracy_writes_its_report(tmp_path, monkeypatch):
     from game.bench import accuracy
 
-    monkeypatch.setattr(accuracy, "settings", lambda quick: [("clavet", 1 / 60, 0.04, None), ("clavet", 1 / 120, 0.04, None)])
-    short = [accuracy.Case(c.name, c.level, c.what, c.limit, 0.35, 0.35) for c in CASES if c.name in ("dambreak", "vessels")]
+    two = [("clavet", 1 / 60, 0.04, None), ("clavet", 1 / 120, 0.04, None)]
+    monkeypatch.setattr(accuracy, "settings", lambda quick: two)
+    short = [accuracy.Case(c.name, c.level, c.what, c.limit, 0.35, 0.35) for c in CASES
+             if c.name in ("dambreak", "vessels")]
     out = accuracy.run(quick=True, out=str(tmp_path), cases=short)
     folder = tmp_path / "accuracy"
     data = json.loads((folder / "results.json").read_text())

@@ -35,7 +35,8 @@ class Case:
 
 
 CASES = (
-    Case("dambreak", "dambreak.json", "mean relative error of the front Z(T), T <= 3 (Martin & Moyce)", 0.15, 0.35, 0.35),
+    Case("dambreak", "dambreak.json", "mean relative error of the front Z(T), T <= 3 (Martin & Moyce)", 0.15,
+         0.35, 0.35),
     Case("hydrostatic", "hydrostatic.json", "largest relative density deviation after settling", 0.02, 2.0, 1.5),
     Case("vessels", "vessels.json", "surface height difference (spacings)", 2.0, 4.0, 3.0),
     Case("torricelli", "torricelli.json", "relative error of the jet speed against sqrt(2 g h)", 0.10, 0.6, 0.5),

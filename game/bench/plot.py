@@ -86,12 +86,14 @@ class Chart:
 
         def px(x):
             if self.logx:
-                return LEFT + (math.log10(x) - math.log10(x0)) / (math.log10(x1) - math.log10(x0)) * (WIDTH - LEFT - RIGHT)
+                share = (math.log10(x) - math.log10(x0)) / (math.log10(x1) - math.log10(x0))
+                return LEFT + share * (WIDTH - LEFT - RIGHT)
             return LEFT + (x - x0) / (x1 - x0) * (WIDTH - LEFT - RIGHT)
 
         def py(y):
             if self.logy:
-                return HEIGHT - BOTTOM - (math.log10(y) - math.log10(y0)) / (math.log10(y1) - math.log10(y0)) * (HEIGHT - TOP - BOTTOM)
+                share = (math.log10(y) - math.log10(y0)) / (math.log10(y1) - math.log10(y0))
+                return HEIGHT - BOTTOM - share * (HEIGHT - TOP - BOTTOM)
             return HEIGHT - BOTTOM - (y - y0) / (y1 - y0) * (HEIGHT - TOP - BOTTOM)
 
         draw.rectangle([LEFT, TOP, WIDTH - RIGHT, HEIGHT - BOTTOM], outline="black")
@@ -168,8 +170,9 @@ def _pad(lo: float, hi: float, log: bool) -> tuple[float, float]:
 
 
 def _write(image: Image.Image, path: str) -> None:
-    from game.level import write_atomic
     import io
+
+    from game.level import write_atomic
 
     buffer = io.BytesIO()
     image.save(buffer, format="PNG")
