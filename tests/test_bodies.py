@@ -43,10 +43,15 @@ def water_line(sim):
 
 @pytest.mark.parametrize("density", [250.0, 500.0, 750.0])
 def test_a_box_floats_with_the_submerged_share_archimedes_gives(density):
-    sim = pool_with_box(density)
+    sim = pool_with_box(density, seconds=4.0)
     body = sim.world.bodies[0].body
-    fraction = submerged_area_fraction(body, 0.12, water_line(sim))
-    assert abs(fraction - density / 1000.0) < 0.05, fraction
+    # where it floats, not where it is in its bob: the share averaged over the last 2 s of 6
+    shares = []
+    for _ in range(8):
+        sim.run(0.25)
+        shares.append(submerged_area_fraction(body, 0.12, water_line(sim)))
+    fraction = float(np.mean(shares))
+    assert abs(fraction - density / 1000.0) < 0.05, shares
     assert abs(body.velocity.y) < 0.1
     s = sim.summary()
     assert s["escaped"] == 0 and s["nan"] == 0
