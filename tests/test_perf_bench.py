@@ -31,7 +31,7 @@ def test_phases_add_up_and_a_level_without_bodies_does_no_coupling_work():
 
 
 def test_bench_perf_writes_its_report(tmp_path):
-    out = run(quick=True, out=str(tmp_path), counts=(400, 800), frames=1, memory_counts=(400,))
+    out = run(quick=True, out=str(tmp_path), counts=(400, 800), frames=1, memory_counts=(400,), pool=300)
     folder = tmp_path / "perf"
     data = json.loads((folder / "results.json").read_text())
     assert len(data["scaling"]) == 2 and data["scaling"][0]["particles"] < data["scaling"][1]["particles"]
@@ -40,6 +40,9 @@ def test_bench_perf_writes_its_report(tmp_path):
     assert data["memory"][0]["particles"] > 0
     table = (folder / "results.md").read_text()
     assert "µs / particle-step" in table and "Skips" in table
+    # the settled pool was timed asleep, the stirred one awake
+    sleeping = data["skips"]["sleeping"]
+    assert sleeping["calm"]["asleep_share"] == 1.0 and sleeping["sloshing"]["asleep_share"] < 1.0
     for name in ("ms-per-frame.png", "us-per-particle-step.png", "phases.png"):
         assert (folder / name).stat().st_size > 1000
     assert out["summary"]["scaling_ratio"] > 0

@@ -247,7 +247,8 @@ def startup(level_path: str) -> dict:
             "warm_compiled": warm["compiled"]}
 
 
-def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None) -> dict:
+def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None,
+        pool=None) -> dict:
     folder = suite_folder(out, "perf")
     counts = counts or ((5_000, 10_000, 20_000, 40_000) if quick else (5_000, 10_000, 20_000, 40_000, 100_000))
     frames = frames or (4 if quick else 12)
@@ -272,7 +273,7 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     progress.step("4 walls")
     skips["obstacles_200"] = time_frames(dam_break(n, bodies=0, obstacles=200), frames, name="obstacles")
     progress.step("200 static colliders")
-    skips["sleeping"] = sleeping_pool(2_000 if quick else 5_000, frames)
+    skips["sleeping"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames)
     progress.step("a settled pool asleep against it sloshing")
     memory = []
     for m in memory_counts:
