@@ -38,21 +38,21 @@ def _positive(name):
     return parse
 
 
-def _finite(value):
+def finite_or_none(value):
     """``value`` with every float that is not finite (NaN, infinities) replaced by None."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {k: finite_or_none(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
+        return [finite_or_none(v) for v in value]
     return value
 
 
 def json_line(data) -> str:
     """``data`` as one line of strict JSON: a number that is not finite is written as null (bare
     NaN and Infinity are not JSON)."""
-    return json.dumps(_finite(data), allow_nan=False)
+    return json.dumps(finite_or_none(data), allow_nan=False)
 
 
 def build_parser() -> argparse.ArgumentParser:

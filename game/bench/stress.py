@@ -36,6 +36,7 @@ import numpy as np
 
 from game.bench.plot import Chart
 from game.bench.report import Progress, machine, markdown_table, suite_folder, write_json, write_text
+from game.cli import finite_or_none
 
 LEVELS = Path(__file__).resolve().parent.parent.parent / "levels"
 G = 9.81
@@ -479,16 +480,6 @@ def run_scene(scene: Scene) -> dict:
 # -- the suite -------------------------------------------------------------------------------
 
 
-def _finite(value):
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
-
-
 def limits(runs: list[dict]) -> dict:
     """The largest step at which the dam break and the still tank pass (and every smaller one
     tested), and the fastest jet that every thin wall (every angle) and the corner hold."""
@@ -528,7 +519,7 @@ def run(quick: bool = False, out: str = "bench-results", only=None) -> dict:
         progress.step(f"{scene.name}: {'ok' if result['ok'] else 'FAIL ' + result['failures']}")
     found = limits(runs)
     failed = [r["scene"] for r in runs if not r["ok"]]
-    summary = _finite({
+    summary = finite_or_none({
         "quick": quick, "scenes": len(runs), "passed": len(runs) - len(failed), "failed": failed,
         "nan": sum(r["nan"] for r in runs), "escaped": sum(r["escaped"] for r in runs),
         "max_substeps": max((r["max_substeps"] for r in runs), default=0),
@@ -536,7 +527,7 @@ def run(quick: bool = False, out: str = "bench-results", only=None) -> dict:
         "cfl_capped_steps": sum(r["cfl_capped_steps"] for r in runs), **found,
     })
     write_report(folder, runs, summary, quick)
-    return {"summary": summary, "runs": _finite(runs), "exit": 1 if failed else 0}
+    return {"summary": summary, "runs": finite_or_none(runs), "exit": 1 if failed else 0}
 
 
 COLUMNS = [
@@ -557,7 +548,7 @@ def table(runs: list[dict]) -> str:
 def write_report(folder: str, runs: list[dict], summary: dict, quick: bool) -> None:
     plain = [{k: v for k, v in r.items() if k != "energy_curve"} for r in runs]
     write_json(os.path.join(folder, "results.json"),
-               _finite({"machine": machine(), "quick": quick, "summary": summary, "runs": plain,
+               finite_or_none({"machine": machine(), "quick": quick, "summary": summary, "runs": plain,
                         "energy": {r["scene"]: r["energy_curve"] for r in runs if "energy_curve" in r}}))
     safe_dt = summary.get("largest_safe_dt")
     safe_jet = summary.get("fastest_safe_jet")

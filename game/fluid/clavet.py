@@ -43,9 +43,8 @@ from game.fluid.boundary import (
     wall_lookup,
     wall_table,
 )
-from game.fluid.kernels import density_errors, row_range, separation_direction, xsph_smoothing
+from game.fluid.kernels import COINCIDENT, density_errors, pair_direction, row_range, xsph_smoothing
 
-COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
 # A relaxation pass removes a fixed fraction of the density error whatever the step, so the
 # velocity it leaves (move / dt) would grow without bound as substeps get shorter: an
 # overlap from an emitter or a squeeze against a wall would then blow up. No pass moves a
@@ -155,32 +154,17 @@ def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_r
     """The pair displacement of particle ``i`` when a neighbour sits at its very point: as in
     :func:`relax_positions`, with such pairs separated along a deterministic direction. Rare
     (emitters, squeezes), so it may branch."""
-    h = kernel_radius
-    h2 = h * h
     dx = 0.0
     dy_ = 0.0
-    xi = xs[i]
-    yi = ys[i]
     pi = pressure_step[i]
     ni = near_pressure[i]
     cell = particle_cell[i]
     for dy in range(-1, 2):
         lo, hi = row_range(cell_start, nx, ny, cell, dy)
         for j in range(lo, hi):
-            if j == i:
+            inside, w, ux, uy = pair_direction(xs, ys, ids, i, j, kernel_radius)
+            if not inside:
                 continue
-            rx = xs[j] - xi
-            ry = ys[j] - yi
-            r2 = rx * rx + ry * ry
-            if r2 >= h2:
-                continue
-            r = math.sqrt(r2)
-            if r < COINCIDENT:
-                ux, uy = separation_direction(ids[i], ids[j])
-            else:
-                ux = rx / r
-                uy = ry / r
-            w = 1.0 - r / h
             magnitude = half_dt2 * ((pi + pressure_step[j]) * w + (ni + near_pressure[j]) * w * w)
             dx -= magnitude * ux
             dy_ -= magnitude * uy

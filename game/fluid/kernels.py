@@ -7,6 +7,7 @@ import math
 import numba as nb
 
 GOLDEN = 0.6180339887498949
+COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
 
 
 @nb.njit(cache=True)
@@ -42,6 +43,27 @@ def separation_direction(id_i, id_j):
     angle = 2.0 * math.pi * (((lo * 7919 + hi * 104729) * GOLDEN) % 1.0)
     sign = 1.0 if id_i < id_j else -1.0
     return sign * math.cos(angle), sign * math.sin(angle)
+
+
+@nb.njit(cache=True, inline="always")
+def pair_direction(xs, ys, ids, i, j, kernel_radius):
+    """For the branching neighbour loops: (inside, w, ux, uy) of the pair i, j, with w = 1 - r / h
+    and u the unit vector from i toward j; a pair at the very same point takes the deterministic
+    :func:`separation_direction`. ``inside`` is False for j == i and beyond the kernel radius."""
+    if j == i:
+        return False, 0.0, 0.0, 0.0
+    rx = xs[j] - xs[i]
+    ry = ys[j] - ys[i]
+    r2 = rx * rx + ry * ry
+    if r2 >= kernel_radius * kernel_radius:
+        return False, 0.0, 0.0, 0.0
+    r = math.sqrt(r2)
+    if r < COINCIDENT:
+        ux, uy = separation_direction(ids[i], ids[j])
+    else:
+        ux = rx / r
+        uy = ry / r
+    return True, 1.0 - r / kernel_radius, ux, uy
 
 
 @nb.njit(parallel=True, cache=True)

@@ -39,9 +39,8 @@ import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
 from game.fluid.clavet import FAST, apply_displacement, pair_viscosity, split_columns
-from game.fluid.kernels import density_errors, row_range, separation_direction, xsph_smoothing
+from game.fluid.kernels import COINCIDENT, density_errors, pair_direction, row_range, xsph_smoothing
 
-COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
 # No iteration moves a particle faster than this (m/s): an overlap from an emitter or a squeeze
 # between solids relaxes over a few iterations instead of blowing apart in one.
 CORRECTION_SPEED = 20.0
@@ -132,8 +131,6 @@ def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, ker
                           scorr_k, scorr_n, inv_w_dq):
     """The pair correction of particle ``i`` when a neighbour sits at its very point, such pairs
     separated along a deterministic direction (rare, so it may branch)."""
-    h = kernel_radius
-    h2 = h * h
     dx = 0.0
     dy_ = 0.0
     li = step[i]
@@ -141,20 +138,9 @@ def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, ker
     for dy in range(-1, 2):
         lo, hi = row_range(cell_start, nx, ny, cell, dy)
         for j in range(lo, hi):
-            if j == i:
+            inside, w, ux, uy = pair_direction(xs, ys, ids, i, j, kernel_radius)
+            if not inside:
                 continue
-            rx = xs[j] - xs[i]
-            ry = ys[j] - ys[i]
-            r2 = rx * rx + ry * ry
-            if r2 >= h2:
-                continue
-            r = math.sqrt(r2)
-            if r < COINCIDENT:
-                ux, uy = separation_direction(ids[i], ids[j])
-            else:
-                ux = rx / r
-                uy = ry / r
-            w = 1.0 - r / h
             coefficient = li + step[j]
             if scorr_k > 0.0:
                 coefficient += artificial_pressure(w, scorr_k, scorr_n, inv_w_dq)

@@ -417,6 +417,21 @@ def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertice
     return to_world(ox, oy, bx, by, angle)
 
 
+@nb.njit(cache=True, inline="always")
+def push_out(ex, ey, d, nx, ny, particle_radius, skin, move_x, move_y, stopped_x, stopped_y):
+    """One push-out of the point e, ``d`` from a surface of normal n, to its radius and skin; the
+    part of the particle's move (``move``, less what was already ``stopped``) that went into the
+    surface is added to ``stopped``. Returns (ex, ey, stopped_x, stopped_y)."""
+    lift = particle_radius - d + skin
+    ex += lift * nx
+    ey += lift * ny
+    into = (move_x - stopped_x) * nx + (move_y - stopped_y) * ny
+    if into < 0.0:
+        stopped_x += into * nx
+        stopped_y += into * ny
+    return ex, ey, stopped_x, stopped_y
+
+
 @nb.njit(parallel=True, cache=True)
 def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
@@ -501,13 +516,8 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
                 first_k = k
                 first_nx = nx
                 first_ny = ny
-            lift = particle_radius - d + skin
-            ex += lift * nx
-            ey += lift * ny
-            into = (fixed_x - previous[i, 0] - stopped_x) * nx + (fixed_y - previous[i, 1] - stopped_y) * ny
-            if into < 0.0:
-                stopped_x += into * nx
-                stopped_y += into * ny
+            ex, ey, stopped_x, stopped_y = push_out(ex, ey, d, nx, ny, particle_radius, skin, fixed_x - previous[i, 0],
+                                                    fixed_y - previous[i, 1], stopped_x, stopped_y)
         # the last word goes to the static geometry: a particle the passes above could not free
         # (pressed by a body's corner into a wall, where no two normals face each other) ends out
         # of the wall, never in it or past the world's bounds; if that leaves it inside the body,
@@ -519,13 +529,8 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
             )
             if k < 0:
                 break
-            lift = particle_radius - d + skin
-            ex += lift * nx
-            ey += lift * ny
-            into = (fixed_x - previous[i, 0] - stopped_x) * nx + (fixed_y - previous[i, 1] - stopped_y) * ny
-            if into < 0.0:
-                stopped_x += into * nx
-                stopped_y += into * ny
+            ex, ey, stopped_x, stopped_y = push_out(ex, ey, d, nx, ny, particle_radius, skin, fixed_x - previous[i, 0],
+                                                    fixed_y - previous[i, 1], stopped_x, stopped_y)
         position[i, 0] = ex
         position[i, 1] = ey
         previous[i, 0] += ex - fixed_x + stopped_x
