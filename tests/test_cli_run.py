@@ -57,16 +57,15 @@ def test_dump_writes_the_trajectory(write_level, tmp_path):
     assert meta["spacing"] == 0.04 and meta["solver"] == "clavet"
 
 
-def test_compile_happens_once_per_machine(tmp_path, write_level):
-    cache = tmp_path / "numba-cache"
-    env = {"NUMBA_CACHE_DIR": str(cache)}
+def test_compile_happens_once_per_machine(write_level):
+    """A run fills the numba cache and the next run only loads it. (A cold cache's compile is
+    covered by the perf bench's start-up test, which pays it once in the suite; this one uses the
+    suite's own cache, so it only compiles when it runs first.)"""
     path = write_level(SMALL)
-    cold = run_json(path, "--seconds", "0.1", env=env)
-    warm = run_json(path, "--seconds", "0.1", env=env)
-    assert cold["jit_compiled"] > 0
+    run_json(path, "--seconds", "0.1")
+    warm = run_json(path, "--seconds", "0.1")
     assert warm["jit_compiled"] == 0
     assert "compile_seconds" in warm and "wall_seconds" in warm
-    assert any(cache.rglob("*.nbi"))
 
 
 def test_bad_options_give_one_line_and_exit_2(write_level):
