@@ -56,11 +56,35 @@ def test_the_position_correction_conserves_momentum():
     displacement_pass(
         xs, ys, particles.ids, n, grid.particle_cell, grid.cell_start, grid.nx, grid.ny,
         solver.kernel_radius, solver.scale, step, 0.0, 4, solver.inv_w_dq, contacts.count, contacts.distance,
-        contacts.normal, solver.table, solver.displacement, contacts.push, awake, 1.0,
+        contacts.normal, solver.table, solver.displacement, contacts.push, awake, 1.0, np.full(n, 1.0),
     )
     moves = solver.displacement[:n]
     assert np.max(np.abs(moves)) > 1e-5  # it did move particles
     assert np.all(np.abs(moves.sum(axis=0)) < 1e-12 * n)
+
+
+@pytest.mark.parametrize("solver_name", ["clavet", "pbf"])
+def test_a_substeps_passes_together_move_a_squeezed_particle_at_most_the_correction_speed(solver_name):
+    """A patch squeezed to a third of its area, relaxed in a short substep with many passes: no
+    particle leaves faster than CORRECTION_SPEED, however many passes push it (one limit per pass
+    had let a squeeze add it once per pass, and once more per substep the CFL limit added)."""
+    from game.fluid import clavet, pbf
+
+    module = {"clavet": clavet, "pbf": pbf}[solver_name]
+    solver_class = {"clavet": clavet.ClavetSolver, "pbf": PBFSolver}[solver_name]
+    particles = patch(squeeze=0.55, noise=0.0)
+    solver = solver_class(0.02, resolve_params(solver_name, "water", {"iterations": 12.0}))
+    grid = Grid((0.0, 0.0), (1.0, 1.0), solver.kernel_radius)
+    grid.sort(particles)
+    n = particles.count
+    contacts = Contacts(n)
+    awake = np.ones(n, dtype=np.bool_)
+    dt = 1.0 / 4000.0
+    start = particles.position[:n].copy()
+    solver.relax(particles, grid, contacts, dt, awake)
+    moved = np.hypot(*(particles.position[:n] - start).T)
+    assert moved.max() > 0.5 * module.CORRECTION_SPEED * dt  # the squeeze does push at the limit
+    assert moved.max() <= module.CORRECTION_SPEED * dt * (1.0 + 1e-9)
 
 
 @pytest.mark.parametrize("chebyshev", [0.0, 0.9])

@@ -231,15 +231,26 @@ def _corner_sim() -> Simulation:
 
 def test_the_cut_between_a_concave_polygons_pieces_is_no_surface() -> None:
     """The notched polygon is two convex pieces sharing the cut y = 0.5 from the notch's apex to
-    its right side: that edge, on both pieces, is the only one not on the outline."""
-    c = _corner_sim().colliders
-    cuts = []
+    its right side: inside the world, that edge, on both pieces, is the only one not on the
+    outline. (Its faces in the world's walls are buried: no particle leaves through them.)"""
+    sim = _corner_sim()
+    c = sim.colliders
+    width, height = sim.level.world.size
+    cuts, buried, free = [], 0, 0
     for k in np.nonzero(c.group == c.group[0])[0]:
         s, n = c.vertex_start[k], c.vertex_count[k]
         for m in range(n):
-            if not c.outer[s + m]:
-                cuts.append((tuple(c.vertices[s + m]), tuple(c.vertices[s + (m + 1) % n])))
+            a, b = tuple(c.vertices[s + m]), tuple(c.vertices[s + (m + 1) % n])
+            in_wall = all(x >= width - 1e-9 for x in (a[0], b[0])) or all(y <= 1e-9 for y in (a[1], b[1])) or \
+                all(y >= height - 1e-9 for y in (a[1], b[1]))
+            if in_wall:
+                buried += not c.outer[s + m]
+            elif not c.outer[s + m]:
+                cuts.append((a, b))
+            else:
+                free += 1
     assert sorted(cuts) == [((0.85, 0.5), (0.95, 0.5)), ((0.95, 0.5), (0.85, 0.5))]
+    assert buried == 2 and free == 6  # bottom and top lie in the floor and ceiling; sides and notch are free
 
 
 @pytest.mark.parametrize("point", [(0.9, 0.49), (0.9, 0.51), (0.9, 0.5), (0.7, 0.2)])
@@ -262,6 +273,31 @@ def test_a_particle_inside_a_concave_polygon_leaves_through_its_outline(point) -
                          c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
                          c.nx, c.ny, c.moving, t) == 0, position
     assert np.allclose(position, previous, rtol=0.0, atol=1e-12)  # a correction of position only: no speed
+
+
+@pytest.mark.parametrize("point", [(1.55, 0.006), (1.503, 0.004), (1.597, 0.01)])
+def test_a_particle_in_the_foot_of_a_box_on_the_floor_leaves_through_a_free_face(point) -> None:
+    """The sill of 04-crate stands on the floor: its bottom face lies on the floor's top and is no
+    surface. A particle pressed into the sill at its foot leaves through a side, not down through
+    the bottom, out of which the floor pushed it straight back in (it stayed in the sill and ran
+    along the floor at the speed the relaxation gave it)."""
+    from game.level import load_level
+    from game.physics.sweep import sweep_particles
+    from game.sim import SKIN, inside_solids
+
+    sim = Simulation(load_level(stress.LEVELS / "04-crate.json"))
+    c = sim.colliders
+    position = np.array([point], dtype=np.float64)
+    previous = position.copy()
+    t = sim.body_current
+    args = (c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body)
+    sweep_particles(position, previous, 1, sim.particle_radius, SKIN, 0.0, *args, c.friction, c.elasticity,
+                    c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving,
+                    t, t, np.full(1, -1), np.zeros((1, 2)), np.zeros((1, 2)))
+    assert inside_solids(position, 1, 0.0, *args, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
+                         1.0 / c.cell_size, c.nx, c.ny, c.moving[:0], t) == 0, position
+    x, y = position[0]
+    assert (x < 1.5 or x > 1.6) and 0.0 < y < 0.36, position  # out of a side face, standing on the floor
 
 
 def test_a_stream_never_places_water_beyond_a_wall_nearer_than_a_steps_travel() -> None:

@@ -67,7 +67,7 @@ class Forbidden:
 @dataclass(frozen=True)
 class Scene:
     name: str
-    group: str  # dt, tank, jet, corner, heavy, light, paddle, drag, spawn, soak
+    group: str  # dt, tank, jet, corner, heavy, light, paddle, drag, squeeze, spawn, soak
     what: str
     level: dict
     seconds: float
@@ -248,6 +248,25 @@ def drag_scenes(quick: bool) -> list[Scene]:
                   inputs=(("grab", 0.05, (0.15, top)), ("path", path), ("release", t)))]
 
 
+def squeeze_scenes(quick: bool) -> list[Scene]:
+    """The held crate of levels/04-crate.json pressed, through the water, into the foot of the sill
+    (the corner of the floor and a static box standing on it) and worked there: the water in the
+    closing gap must leave it, not be trapped in the box or in a pocket and flung from it."""
+    speed = 3.0
+    start = (0.7, 0.47)
+    corner = (1.36, 0.14)  # past the sill's face and below the floor: the grip keeps pressing
+    grab = 0.05  # before the crate has left the point it starts at
+    t = grab + math.hypot(corner[0] - start[0], corner[1] - start[1]) / speed
+    path = [(grab, *start), (t, *corner)]
+    for k in range(4 if quick else 12):
+        t += 0.25
+        path.append((t, corner[0] - (0.06 if k % 2 == 0 else 0.0), corner[1] + (0.04 if k % 2 == 0 else 0.0)))
+    t += 0.25
+    return [Scene("crate pressed into a wall's foot", "squeeze", "the crate of 04-crate dragged into the foot of the sill "
+                  "and worked there", {}, t + 0.5, speed=speed,
+                  inputs=(("grab", grab, start), ("path", path), ("release", t)), level_file="04-crate.json")]
+
+
 def spawn_scenes(quick: bool) -> list[Scene]:
     """Particles created inside colliders, overlapping, or several at the same point."""
     spacing, world = 0.02, (0.6, 0.6)
@@ -285,7 +304,8 @@ def soak_scenes(quick: bool) -> list[Scene]:
 
 def scenes(quick: bool) -> list[Scene]:
     return (dt_scenes(quick) + tank_scenes(quick) + jet_scenes(quick) + corner_scenes(quick) + emit_scenes(quick)
-            + body_scenes(quick) + drag_scenes(quick) + spawn_scenes(quick) + soak_scenes(quick))
+            + body_scenes(quick) + drag_scenes(quick) + squeeze_scenes(quick) + spawn_scenes(quick)
+            + soak_scenes(quick))
 
 
 # -- inputs ----------------------------------------------------------------------------------

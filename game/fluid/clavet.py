@@ -43,12 +43,14 @@ from game.fluid.boundary import (
     wall_lookup,
     wall_table,
 )
-from game.fluid.kernels import COINCIDENT, density_errors, pair_direction, row_range, xsph_smoothing
+from game.fluid.kernels import COINCIDENT, capped_move, density_errors, pair_direction, row_range, xsph_smoothing
 
 # A relaxation pass removes a fixed fraction of the density error whatever the step, so the
 # velocity it leaves (move / dt) would grow without bound as substeps get shorter: an
-# overlap from an emitter or a squeeze against a wall would then blow up. No pass moves a
-# particle faster than this (m/s), of the order of a game water's sound speed.
+# overlap from an emitter or a squeeze against a wall would then blow up. The passes of one
+# substep together move no particle faster than this (m/s), of the order of a game water's sound
+# speed: a cap per pass would let a squeeze add it once per pass, and more substeps (which the
+# CFL limit adds for the fast particle it makes) would add it more often per second.
 CORRECTION_SPEED = 20.0
 # The neighbour loops may reorder and fuse floating-point operations (they then compile to vector
 # instructions) but keep IEEE semantics for NaN, infinities and signed zeros. Each particle sums
@@ -174,11 +176,12 @@ def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_r
 @nb.njit(parallel=True, cache=True, fastmath=FAST)
 def relax_positions(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, dt,
                     pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
-                    table, displacement, contact_push, awake, max_move):
+                    table, displacement, contact_push, awake, max_move, budget):
     """The gathered displacement of every particle (eq. 6): pairs, then walls.
 
-    A pass moves no particle further than ``max_move``: a squeezed cluster then relaxes over a
-    few passes instead of blowing apart in one. The pair loop has no branch (see
+    A pass moves no particle further than ``max_move`` nor than what is left of its ``budget``
+    for the substep (:func:`~game.fluid.kernels.capped_move`): a squeezed cluster then relaxes
+    over a few passes instead of blowing apart in one. The pair loop has no branch (see
     :func:`compute_densities`); it counts the neighbours at the particle's very point, and a
     particle that has one is summed again by :func:`coincident_pairs`.
     """
@@ -216,12 +219,7 @@ def relax_positions(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kerne
                 magnitude = wall_push(table, contact_distance[i, k], h, half_dt2, pi, ni)
                 dx += magnitude * contact_normal[i, k, 0]
                 dy_ += magnitude * contact_normal[i, k, 1]
-        scale = 1.0
-        length = math.sqrt(dx * dx + dy_ * dy_)
-        if length > max_move:
-            scale = max_move / length
-            dx *= scale
-            dy_ *= scale
+        dx, dy_, scale = capped_move(dx, dy_, max_move, budget, i)
         if awake[i]:
             # what each wall gave this pass, scaled like the move it is part of
             for k in range(contact_count[i]):
@@ -359,6 +357,7 @@ class ClavetSolver:
         self.near_pressure = np.zeros(capacity)
         self.displacement = np.zeros((capacity, 2))
         self.new_velocity = self.displacement  # the relaxation and the velocity passes take turns
+        self.budget = np.zeros(capacity)  # how far the passes may still move a particle this substep
         self.xs = np.zeros(capacity)
         self.ys = np.zeros(capacity)
         # the velocity columns of the viscosity pass reuse two arrays the relaxation fills afresh
@@ -374,7 +373,8 @@ class ClavetSolver:
         n = particles.count
         self._reserve(particles.capacity)
         nb_ = neighbours
-        self.max_move = min(0.25 * self.kernel_radius, CORRECTION_SPEED * dt)
+        self.max_move = 0.25 * self.kernel_radius
+        self.budget[:n] = CORRECTION_SPEED * dt
         contacts.push[:n] = 0.0  # what the walls give this substep, for the coupling
         memory = self.params["pressure_memory"]
         carried = particles.pressure
@@ -389,7 +389,7 @@ class ClavetSolver:
             # below correct only what that pressure leaves (the residual), not the whole weight
             relax_positions(
                 xs, ys, particles.ids, *grid, dt, carried, self.near_pressure, contacts.count, contacts.distance,
-                contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
+                contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move, self.budget,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
@@ -416,6 +416,7 @@ class ClavetSolver:
             relax_positions(
                 xs, ys, particles.ids, *grid, dt, self.pressure_step, self.near_pressure, contacts.count,
                 contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
+                self.budget,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,

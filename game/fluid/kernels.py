@@ -66,6 +66,19 @@ def pair_direction(xs, ys, ids, i, j, kernel_radius):
     return True, 1.0 - r / kernel_radius, ux, uy
 
 
+@nb.njit(cache=True, inline="always")
+def capped_move(dx, dy, max_move, budget, i):
+    """A pass's move (dx, dy) of particle ``i``, shortened to ``max_move`` and to what is left of
+    the particle's budget for this substep, which it then spends. Returns (dx, dy, scale)."""
+    limit = min(max_move, budget[i])
+    length = math.sqrt(dx * dx + dy * dy)
+    scale = 1.0
+    if length > limit:
+        scale = limit / length if length > 0.0 else 0.0
+    budget[i] -= length * scale
+    return dx * scale, dy * scale, scale
+
+
 @nb.njit(parallel=True, cache=True)
 def xsph_smoothing(position, velocity, count, particle_cell, cell_start, nx, ny, kernel_radius, strength,
                    new_velocity):

@@ -39,10 +39,11 @@ import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
 from game.fluid.clavet import FAST, apply_displacement, pair_viscosity, split_columns
-from game.fluid.kernels import COINCIDENT, density_errors, pair_direction, row_range, xsph_smoothing
+from game.fluid.kernels import COINCIDENT, capped_move, density_errors, pair_direction, row_range, xsph_smoothing
 
-# No iteration moves a particle faster than this (m/s): an overlap from an emitter or a squeeze
-# between solids relaxes over a few iterations instead of blowing apart in one.
+# The iterations of one substep together move no particle faster than this (m/s): an overlap from
+# an emitter or a squeeze between solids relaxes over a few substeps instead of blowing apart in
+# one (see the same limit in game.fluid.clavet).
 CORRECTION_SPEED = 20.0
 # lower bound of the multiplier's denominator, as a share of the rest density (see constraint_pass)
 MIN_DENOMINATOR = 0.25
@@ -153,11 +154,12 @@ def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, ker
 @nb.njit(parallel=True, cache=True, fastmath=FAST)
 def displacement_pass(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, scale,
                       step, scorr_k, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal,
-                      table, displacement, contact_push, awake, max_move):
+                      table, displacement, contact_push, awake, max_move, budget):
     """The gathered position correction of every particle (eq. 12): pairs, then walls.
 
     ``scale`` is h rho_0 / 2 (scaled multipliers to metres). A correction longer than
-    ``max_move`` is shortened to it, and the walls' share written to ``contact_push`` with it.
+    ``max_move`` or than what is left of the particle's ``budget`` for the substep is shortened to
+    it (:func:`~game.fluid.kernels.capped_move`), and the walls' share written to ``contact_push`` with it.
     """
     h = kernel_radius
     inv_h = 1.0 / h
@@ -194,12 +196,7 @@ def displacement_pass(xs, ys, ids, count, particle_cell, cell_start, nx, ny, ker
                 magnitude = -scale * li * wall_lookup(table, contact_distance[i, k], h, PUSH)
                 dx += magnitude * contact_normal[i, k, 0]
                 dy_ += magnitude * contact_normal[i, k, 1]
-        shorten = 1.0
-        length = math.sqrt(dx * dx + dy_ * dy_)
-        if length > max_move:
-            shorten = max_move / length
-            dx *= shorten
-            dy_ *= shorten
+        dx, dy_, shorten = capped_move(dx, dy_, max_move, budget, i)
         if awake[i]:
             for k in range(contact_count[i]):
                 magnitude = -shorten * scale * li * wall_lookup(table, contact_distance[i, k], h, PUSH)
@@ -340,6 +337,7 @@ class PBFSolver:
         self.step = np.zeros(capacity)
         self.displacement = np.zeros((capacity, 2))
         self.new_velocity = self.displacement  # the relaxation and the velocity passes take turns
+        self.budget = np.zeros(capacity)  # how far the iterations may still move a particle this substep
         self.xs = np.zeros(capacity)
         self.ys = np.zeros(capacity)
         # the velocity columns of the viscosity pass reuse two arrays the projection sets afresh
@@ -355,7 +353,7 @@ class PBFSolver:
             self.xs, self.ys, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
             self.kernel_radius, self.scale, step, scorr_k, self.scorr_n, self.inv_w_dq, contacts.count,
             contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
-            self.max_move,
+            self.max_move, self.budget,
         )
         apply_displacement(
             particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
@@ -371,7 +369,8 @@ class PBFSolver:
         n = particles.count
         self._reserve(particles.capacity)
         nb_ = neighbours
-        self.max_move = min(0.25 * self.kernel_radius, CORRECTION_SPEED * dt)
+        self.max_move = 0.25 * self.kernel_radius
+        self.budget[:n] = CORRECTION_SPEED * dt
         contacts.push[:n] = 0.0  # what the walls give this substep, for the coupling
         split_columns(particles.position, n, self.xs, self.ys)
         carried = particles.pressure  # the scaled multipliers of the last step, permuted with the particles

@@ -28,7 +28,8 @@ class ColliderSet:
     corner, without the radius); polygons use ``vertex_start`` and
     ``vertex_count`` into ``vertices`` (counter-clockwise); ``outer[v]`` is True when the edge
     from vertex ``v`` to the next one of its polygon is part of the collider's outline, False
-    when it is shared with another convex piece of the same collider (inside the solid).
+    when it is shared with another convex piece of the same collider, or when a static polygon's
+    edge lies against other static solids (:func:`~game.physics.sweep.bury_edges`): inside the solid.
     """
 
     def __init__(self, shapes: list[tuple[pymunk.Shape, int, int]], lower, upper, cell_size: float):
@@ -80,6 +81,11 @@ class ColliderSet:
                                    self.vertex_count)
         self.static = np.nonzero(self.body < 0)[0].astype(np.int64)
         self.moving = np.nonzero(self.body >= 0)[0].astype(np.int64)
+        if len(self.vertices):
+            from game.physics.sweep import bury_edges
+
+            bury_edges(self.kind, self.radius, self.a, self.b, self.vertices, self.vertex_start, self.vertex_count,
+                       self.outer, self.static)
         self._raster(lower, upper, cell_size)
 
     def _raster(self, lower, upper, cell_size: float) -> None:

@@ -214,6 +214,61 @@ def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, verte
     return best_d - radius[k], best_nx, best_ny
 
 
+@nb.njit(cache=True)
+def bury_edges(kind, radius, a, b, vertices, vertex_start, vertex_count, outer, static, samples=8, offset=1e-6):
+    """Mark (``outer[v] = False``) every static polygon edge that lies against other static solids
+    along its whole length: a box standing on the floor or against a wall, or sunk into it.
+
+    Such a face is inside the solid the two colliders make, like the cut between the pieces of a
+    concave polygon: a particle pressed into the box (by a body, at the foot of the box) leaves it
+    through a free face, never through the face on the floor, out of which the floor would push it
+    straight back in (it was trapped inside the box and ran along the floor at the speed the
+    relaxation gave it). An edge counts as covered where a point ``offset`` (m) outside it lies
+    inside another static shape, at ``samples`` points along it."""
+    exposed = outer.copy()  # decisions use the outline as it was, so the order of shapes does not matter
+    for si in range(static.shape[0]):
+        k = static[si]
+        if kind[k] != POLYGON:
+            continue
+        start = vertex_start[k]
+        count = vertex_count[k]
+        for m in range(count):
+            v = start + m
+            if not exposed[v]:
+                continue
+            ax = vertices[v, 0]
+            ay = vertices[v, 1]
+            bx = vertices[start + (m + 1) % count, 0]
+            by = vertices[start + (m + 1) % count, 1]
+            ex = bx - ax
+            ey = by - ay
+            length = math.sqrt(ex * ex + ey * ey)
+            if length <= 0.0:
+                continue
+            onx = ey / length  # outward (counter-clockwise polygon)
+            ony = -ex / length
+            buried = True
+            for j in range(samples):
+                f = (j + 0.5) / samples
+                px = ax + f * ex + offset * onx
+                py = ay + f * ey + offset * ony
+                covered = False
+                for sj in range(static.shape[0]):
+                    q = static[sj]
+                    if q == k or box_gap(q, px, py, kind, radius, a, b) > 0.0:
+                        continue
+                    d, _, _ = signed_distance(q, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count,
+                                              exposed)
+                    if d < 0.0:
+                        covered = True
+                        break
+                if not covered:
+                    buried = False
+                    break
+            if buried:
+                outer[v] = False
+
+
 @nb.njit(cache=True, inline="always")
 def box_gap(k, px, py, kind, radius, a, b):
     """A lower bound of the distance from p to polygon k: how far p lies outside the polygon's box
@@ -531,6 +586,20 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
                 break
             ex, ey, stopped_x, stopped_y = push_out(ex, ey, d, nx, ny, particle_radius, skin, fixed_x - previous[i, 0],
                                                     fixed_y - previous[i, 1], stopped_x, stopped_y)
+        # what the corrections undid of the move, taken together, is stopped too: a particle slid
+        # out of a body's face into a pocket (between the body, the floor and a wall) was carried
+        # back the way it came by two pushes, neither of which faced its move, and would otherwise
+        # keep the whole move as speed, gain more at every substep and leave at hundreds of m/s
+        if pushed:
+            cx = ex - fixed_x
+            cy = ey - fixed_y
+            c2 = cx * cx + cy * cy
+            rx = fixed_x - previous[i, 0] - stopped_x
+            ry = fixed_y - previous[i, 1] - stopped_y
+            against = rx * cx + ry * cy
+            if against < 0.0 and c2 > 0.0:
+                stopped_x += against * cx / c2
+                stopped_y += against * cy / c2
         position[i, 0] = ex
         position[i, 1] = ey
         previous[i, 0] += ex - fixed_x + stopped_x
