@@ -262,8 +262,8 @@ def squeeze_scenes(quick: bool) -> list[Scene]:
         t += 0.25
         path.append((t, corner[0] - (0.06 if k % 2 == 0 else 0.0), corner[1] + (0.04 if k % 2 == 0 else 0.0)))
     t += 0.25
-    return [Scene("crate pressed into a wall's foot", "squeeze", "the crate of 04-crate dragged into the foot of the sill "
-                  "and worked there", {}, t + 0.5, speed=speed,
+    what = "the crate of 04-crate dragged into the foot of the sill and worked there"
+    return [Scene("crate pressed into a wall's foot", "squeeze", what, {}, t + 0.5, speed=speed,
                   inputs=(("grab", grab, start), ("path", path), ("release", t)), level_file="04-crate.json")]
 
 
