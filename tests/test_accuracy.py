@@ -49,6 +49,22 @@ def test_surface_front_and_volume_of_a_lattice():
     assert (left_h - right_h) / s == pytest.approx(3.0)
 
 
+def test_volume_drift_of_synthetic_surfaces():
+    t = np.arange(0, 301) * 0.1  # 30 s, every 0.1 s
+    settled = np.full_like(t, 0.19)
+    assert measure.volume_drift(t, settled) == pytest.approx(0.0)
+    # a collapse that settles in 5 s, then nothing moves: no drift
+    collapsing = np.where(t < 5.0, 0.5 - 0.062 * t, 0.19)
+    assert measure.volume_drift(t, collapsing) == pytest.approx(0.0, abs=1e-12)
+    # water that keeps sinking, 3 % of its height from 10 s to 30 s
+    sinking = 0.2 * (1.0 - 0.03 * np.clip((t - 10.0) / 20.0, 0.0, 1.0))
+    assert measure.volume_drift(t, sinking) == pytest.approx(0.03, abs=0.002)
+    # sloshing about a constant level averages out over the windows
+    sloshing = 0.2 + 0.01 * np.sin(2 * math.pi * t / 0.5)
+    assert measure.volume_drift(t, sloshing) < 1e-3
+    assert measure.volume_drift([], []) == math.inf
+
+
 def test_jet_speed_and_submerged_fraction():
     pos = np.array([[1.0, 1.0], [1.01, 1.0], [3.0, 3.0]])
     vel = np.array([[3.0, 4.0], [0.0, 5.0], [100.0, 0.0]])

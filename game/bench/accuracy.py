@@ -41,7 +41,8 @@ CASES = (
     Case("vessels", "vessels.json", "surface height difference (spacings)", 2.0, 4.0, 3.0),
     Case("torricelli", "torricelli.json", "relative error of the jet speed against sqrt(2 g h)", 0.10, 0.6, 0.5),
     Case("floating", "floating.json", "largest error of a submerged fraction", 0.05, 4.0, 2.0),
-    Case("volume", "volume.json", "relative drift of the settled water's volume", 0.02, 10.0, 4.0),
+    Case("volume", "volume.json", "relative drift of the settled surface, a third of the run to its end", 0.02, 10.0,
+         4.0),
 )
 # The full sweep's durations are shorter than the levels' (hydrostatic 4 s, vessels 8 s, floating
 # 6 s, volume 30 s) so that its 27 settings x 6 cases finish in about 45 minutes on a shared 2-core
@@ -187,41 +188,72 @@ class Torricelli:
 
 
 class Floating:
+    """Each box's submerged fraction, sampled every 0.1 s and averaged over the last third of the
+    run (at most its last 2 s): where a box floats, not the phase of its bob (a 500 box's share
+    wanders by about 0.03 over a bob)."""
+
+    EVERY = 0.1
+    WINDOW = 2.0
+
     def __init__(self, sim):
-        pass
+        self.times: list[float] = []
+        self.samples: list[list[float]] = []
 
-    def after_step(self, sim):
-        pass
-
-    def finish(self, sim):
+    def _fractions(self, sim) -> list[float]:
         p = sim.particles
         pos = p.position[: p.count]
         bodies = sim.world.bodies
         line = measure.water_line_away_from(pos, sim.spacing, [b.body.position.x for b in bodies], 0.25)
+        return [measure.submerged_fraction((e.body.position.x, e.body.position.y), e.body.angle, 0.1, line)
+                for e in bodies]
+
+    def after_step(self, sim):
+        if not self.times or sim.time >= self.times[-1] + self.EVERY - 1e-9:
+            self.times.append(sim.time)
+            self.samples.append(self._fractions(sim))
+
+    def finish(self, sim):
+        t = np.asarray(self.times)
+        window = min(self.WINDOW, t[-1] / 3.0) if len(t) else 0.0
+        tail = np.asarray(self.samples)[t >= t[-1] - window] if len(t) else np.zeros((0, 0))
         out = {}
         worst = 0.0
-        for entry in bodies:
-            b = entry.body
-            fraction = measure.submerged_fraction((b.position.x, b.position.y), b.angle, 0.1, line)
+        for q, entry in enumerate(sim.world.bodies):
+            fraction = float(np.mean(tail[:, q])) if len(tail) else math.nan
             expected = entry.collider.density / 1000.0
             out[f"fraction_{entry.id}"] = fraction
-            worst = max(worst, abs(fraction - expected))
+            worst = max(worst, abs(fraction - expected)) if math.isfinite(fraction) else math.inf
         return {"error": worst, **out}
 
 
 class Volume:
+    """The settled surface, sampled every 0.1 s: its drift from a third of the run to the end is
+    the error (the goal: volume drift over 30 s); how far it stands below the height the particles
+    fill at rest density is reported beside it (``compression``, the free surface's rows packing
+    closer than a spacing: a property of the settled state, see docs/accuracy.md)."""
+
+    EVERY = 0.1
+
     def __init__(self, sim):
         self.width = sim.level.world.size[0]
+        self.times: list[float] = []
+        self.surfaces: list[float] = []
+
+    def _surface(self, sim) -> float:
+        p = sim.particles
+        top = max(int(self.width / sim.spacing) // 2, 1)
+        return measure.surface_height(p.position[: p.count], sim.spacing, top=top)
 
     def after_step(self, sim):
-        pass
+        if not self.times or sim.time >= self.times[-1] + self.EVERY - 1e-9:
+            self.times.append(sim.time)
+            self.surfaces.append(self._surface(sim))
 
     def finish(self, sim):
-        p = sim.particles
-        pos = p.position[: p.count]
-        h0 = measure.uncompressed_height(p.count, sim.spacing, self.width)
-        surface = measure.surface_height(pos, sim.spacing, top=max(int(self.width / sim.spacing) // 2, 1))
-        return {"error": abs(surface / h0 - 1.0), "surface": surface, "uncompressed": h0}
+        h0 = measure.uncompressed_height(sim.particles.count, sim.spacing, self.width)
+        surface = self._surface(sim)
+        return {"error": measure.volume_drift(self.times, self.surfaces), "surface": surface, "uncompressed": h0,
+                "compression": 1.0 - surface / h0}
 
 
 PROBES = {"dambreak": DamBreak, "hydrostatic": Hydrostatic, "vessels": Vessels, "torricelli": Torricelli,

@@ -71,6 +71,24 @@ def uncompressed_height(count: int, spacing: float, width: float) -> float:
     return count * spacing * spacing / width
 
 
+def volume_drift(times, heights, window: float = 1.0) -> float:
+    """Relative drift of a settled pool's volume: its surface height averaged over the last
+    ``window`` seconds of the run against the same average over the window that ends at a third of
+    the run (by then the collapse that fills the pool has settled; its sloshing is averaged out).
+    inf when a window holds no sample."""
+    t = np.asarray(times, dtype=float)
+    h = np.asarray(heights, dtype=float)
+    if len(t) == 0:
+        return math.inf
+    end = t[-1]
+    first = (t > end / 3.0 - window) & (t <= end / 3.0)
+    last = t > end - window
+    if not first.any() or not last.any():
+        return math.inf
+    reference = float(np.mean(h[first]))
+    return abs(float(np.mean(h[last])) / reference - 1.0) if reference > 0 else math.inf
+
+
 def jet_speed(position: np.ndarray, velocity: np.ndarray, x_lo: float, x_hi: float, y_lo: float,
               y_hi: float, horizontal: bool = False) -> float:
     """Mean speed of the particles inside the window (the jet just outside an opening); NaN if none.
