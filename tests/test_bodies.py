@@ -35,24 +35,34 @@ def pool_with_box(density, seconds=6.0):
     return sim
 
 
-def water_line(sim):
-    pos = sim.particles.position[: sim.particles.count]
-    far = np.abs(pos[:, 0] - 0.7) > 0.35
-    return float(np.sort(pos[far, 1])[-20:].mean() + 0.5 * sim.spacing)
-
-
-@pytest.mark.parametrize("density", [250.0, 500.0, 750.0])
-def test_a_box_floats_with_the_submerged_share_archimedes_gives(density):
-    sim = pool_with_box(density, seconds=4.0)
-    body = sim.world.bodies[0].body
-    # where it floats, not where it is in its bob: the share averaged over the last 2 s of 6
+def test_boxes_float_with_the_submerged_share_archimedes_gives():
+    """Boxes of density 250, 500 and 750 in one pool (0.7 m apart, the water line read midway
+    between them), each share averaged over the last 2 s of 6: where it floats, not the phase of
+    its bob (a 500 box's share wanders by about 0.03 over a bob)."""
+    densities = (250.0, 500.0, 750.0)
+    xs = (0.35, 1.05, 1.75)
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [2.1, 0.9]},
+        "fluid": {"spacing": 0.02},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [2.1, 0.45]}],
+        "colliders": [{"kind": "box", "center": [x, 0.6], "size": [0.24, 0.24], "body": "dynamic",
+                       "density": d, "id": f"box{int(d)}"} for x, d in zip(xs, densities)],
+    }, "archimedes")
+    sim = Simulation(level)
+    sim.run(4.0)
+    bodies = [entry.body for entry in sim.world.bodies]
     shares = []
     for _ in range(8):
         sim.run(0.25)
-        shares.append(submerged_area_fraction(body, 0.12, water_line(sim)))
-    fraction = float(np.mean(shares))
-    assert abs(fraction - density / 1000.0) < 0.05, shares
-    assert abs(body.velocity.y) < 0.1
+        pos = sim.particles.position[: sim.particles.count]
+        between = np.min(np.abs(pos[:, 0, None] - np.array(xs)[None, :]), axis=1) > 0.25
+        line = float(np.sort(pos[between, 1])[-20:].mean() + 0.5 * sim.spacing)
+        shares.append([submerged_area_fraction(b, 0.12, line) for b in bodies])
+    fractions = np.mean(shares, axis=0)
+    for d, fraction, body in zip(densities, fractions, bodies):
+        assert abs(fraction - d / 1000.0) < 0.05, (d, fractions)
+        assert abs(body.velocity.y) < 0.1, (d, body.velocity.y)
     s = sim.summary()
     assert s["escaped"] == 0 and s["nan"] == 0
 
