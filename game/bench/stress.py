@@ -11,7 +11,8 @@ can never be (beyond a thin wall, past the apex of a corner). A run reports:
 - ``peak_density_error``: the largest relative compression the solver saw (``ρ/ρ0 - 1``);
 - ``max_speed``: the largest particle speed seen at any step, against the scene's ``speed_bound``
   (three times the fastest thing the scene drives, jet, paddle or drag, plus the free-fall speed
-  over the world's height): faster means energy came from nowhere;
+  over the world's height; where a held body is pressed against a wall, at least the speed water
+  leaves a closing gap one spacing wide): faster means energy came from nowhere;
 - ``energy_drift`` (the still tanks): the fluid's kinetic energy, averaged over the last quarter
   of the measuring window, against its average over the first quarter, minus one; a still tank
   must not gain energy;
@@ -78,6 +79,9 @@ class Scene:
     settle: float = 0.0  # still tank: seconds before the energy window opens
     level_file: str | None = None  # a campaign level instead of ``level``
     bounded: bool = True  # whether max_speed has a bound (not for scenes that start compressed)
+    # the longest face of a held body the scene may press against a wall (m; 0: none): the water
+    # in the closing gap leaves it faster than the body closes it (see speed_bound)
+    squeeze_face: float = 0.0
     params: dict = field(default_factory=dict)
 
 
@@ -263,7 +267,7 @@ def squeeze_scenes(quick: bool) -> list[Scene]:
         path.append((t, corner[0] - (0.06 if k % 2 == 0 else 0.0), corner[1] + (0.04 if k % 2 == 0 else 0.0)))
     t += 0.25
     what = "the crate of 04-crate dragged into the foot of the sill and worked there"
-    return [Scene("crate pressed into a wall's foot", "squeeze", what, {}, t + 0.5, speed=speed,
+    return [Scene("crate pressed into a wall's foot", "squeeze", what, {}, t + 0.5, speed=speed, squeeze_face=0.5,
                   inputs=(("grab", grab, start), ("path", path), ("release", t)), level_file="04-crate.json")]
 
 
@@ -299,7 +303,7 @@ def soak_scenes(quick: bool) -> list[Scene]:
     """Random grabs and drags on a campaign level: 10 minutes of simulated time in the full suite."""
     seconds = 5.0 if quick else 600.0
     return [Scene(f"soak {seconds:g} s on 04-crate", "soak", "random grabs and drags on levels/04-crate.json", {},
-                  seconds, speed=4.0, inputs=(("soak", SOAK_SEED),), level_file="04-crate.json")]
+                  seconds, speed=4.0, inputs=(("soak", SOAK_SEED),), level_file="04-crate.json", squeeze_face=0.5)]
 
 
 def scenes(quick: bool) -> list[Scene]:
@@ -407,10 +411,19 @@ def build(scene: Scene):
     return Simulation(level, dt=scene.dt)
 
 
-def speed_bound(scene: Scene, height: float) -> float | None:
+def speed_bound(scene: Scene, height: float, spacing: float | None = None) -> float | None:
+    """Three times the fastest thing the scene drives plus the free-fall speed over the world's
+    height; for a scene that presses a held body against a wall (``squeeze_face``), at least the
+    speed at which incompressible water leaves a gap that the body's face (length L) closes at the
+    drive speed u, when the gap is one spacing s wide and the water leaves by both ends:
+    u L / (2 s). (A crate slammed at 4 m/s into the sill of 04-crate throws the water of the gap
+    out at 30-39 m/s, against 26.6 for the first term and 50 for the second.)"""
     if not scene.bounded:
         return None
-    return 3.0 * (scene.speed + math.sqrt(2.0 * G * height))
+    bound = 3.0 * (scene.speed + math.sqrt(2.0 * G * height))
+    if scene.squeeze_face > 0.0 and spacing:
+        bound = max(bound, scene.speed * scene.squeeze_face / (2.0 * spacing))
+    return bound
 
 
 def run_scene(scene: Scene) -> dict:
@@ -422,7 +435,7 @@ def run_scene(scene: Scene) -> dict:
     steps = int(round(scene.seconds / sim.dt))
     width, height = sim.level.world.size
     closed = sim.level.world.bounds == "closed"
-    bound = speed_bound(scene, height)
+    bound = speed_bound(scene, height, sim.spacing)
     worst_escaped = 0
     worst_leaked = 0
     bodies_out = 0
