@@ -41,13 +41,14 @@ CASES = (
     Case("vessels", "vessels.json", "surface height difference (spacings)", 2.0, 4.0, 3.0),
     Case("torricelli", "torricelli.json", "relative error of the jet speed against sqrt(2 g h)", 0.10, 0.6, 0.5),
     Case("floating", "floating.json", "largest error of a submerged fraction", 0.05, 4.0, 2.0),
-    Case("volume", "volume.json", "relative drift of the settled surface, a third of the run to its end", 0.02, 10.0,
+    Case("volume", "volume.json", "relative drift of the settled surface, a third of the run to its end", 0.02, 30.0,
          4.0),
 )
-# The full sweep's durations are shorter than the levels' (hydrostatic 4 s, vessels 8 s, floating
-# 6 s, volume 30 s) so that its 27 settings x 6 cases finish in about 45 minutes on a shared 2-core
-# machine; each case has settled by then (docs/accuracy.md). The volume goal's 30 s are run at the
-# levels' default setting on their own (not part of the sweep).
+# The full sweep's durations are shorter than the levels' for three cases (hydrostatic 4 s, vessels
+# 8 s, floating 6 s) so that its 27 settings x 6 cases finish in about an hour on a shared 2-core
+# machine; those cases have settled by then (docs/accuracy.md). The volume case runs its 30 s: its
+# drift is measured from a third of the run, and after 10 s the pool is still sloshing at 3.3 s.
+# The quick sweep's 4 s volume runs do not settle; their drift is not a measurement of it.
 
 
 def _level(case: Case, solver: str, spacing: float, iterations: int | None):
@@ -285,8 +286,11 @@ def settings(quick: bool) -> list[tuple[str, float, float, int | None]]:
 
 
 def run(quick: bool = False, out: str = "bench-results", cases=CASES) -> dict:
+    from game.sim import warm_up
+
     folder = suite_folder(out, "accuracy")
     plan = [(case, s) for case in cases for s in settings(quick)]
+    warm_up()  # compile before the clock runs: the first runs' wall times would otherwise be numba's
     progress = Progress(len(plan), "accuracy")
     runs = []
     for case, (solver, dt, spacing, iterations) in plan:
