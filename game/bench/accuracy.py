@@ -42,13 +42,13 @@ CASES = (
     Case("torricelli", "torricelli.json", "relative error of the jet speed against sqrt(2 g h)", 0.10, 0.6, 0.5),
     Case("floating", "floating.json", "largest error of a submerged fraction", 0.05, 4.0, 2.0),
     Case("volume", "volume.json", "relative drift of the settled surface, a third of the run to its end", 0.02, 30.0,
-         4.0),
+         15.0),
 )
 # The full sweep's durations are shorter than the levels' for three cases (hydrostatic 4 s, vessels
 # 8 s, floating 6 s) so that its 27 settings x 6 cases finish in about an hour on a shared 2-core
 # machine; those cases have settled by then (docs/accuracy.md). The volume case runs its 30 s: its
 # drift is measured from a third of the run, and after 10 s the pool is still sloshing at 3.3 s.
-# The quick sweep's 4 s volume runs do not settle; their drift is not a measurement of it.
+# The quick sweep runs it for 15 s (its reference then starts at 4 s; at 4 s in all it fell in the collapse).
 
 
 def _level(case: Case, solver: str, spacing: float, iterations: int | None):
