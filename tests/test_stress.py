@@ -253,14 +253,11 @@ def test_the_cut_between_a_concave_polygons_pieces_is_no_surface() -> None:
     assert buried == 2 and free == 6  # bottom and top lie in the floor and ceiling; sides and notch are free
 
 
-@pytest.mark.parametrize("point", [(0.9, 0.49), (0.9, 0.51), (0.9, 0.5), (0.7, 0.2)])
-def test_a_particle_inside_a_concave_polygon_leaves_through_its_outline(point) -> None:
-    """Put inside the solid next to the cut, a particle is pushed out of the polygon, not across the
-    cut into the next piece (and back)."""
+def _sweep_one(sim, point):
+    """One particle at ``point``, standing still, through the sim's sweep: (position, previous)."""
     from game.physics.sweep import sweep_particles
-    from game.sim import SKIN, inside_solids
+    from game.sim import SKIN
 
-    sim = _corner_sim()
     c = sim.colliders
     position = np.array([point], dtype=np.float64)
     previous = position.copy()
@@ -269,9 +266,26 @@ def test_a_particle_inside_a_concave_polygon_leaves_through_its_outline(point) -
                     c.vertex_start, c.vertex_count, c.outer, c.body, c.friction, c.elasticity, c.cell_start,
                     c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, t, t,
                     np.full(1, -1), np.zeros((1, 2)), np.zeros((1, 2)))
-    assert inside_solids(position, 1, 0.0, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count,
-                         c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
-                         c.nx, c.ny, c.moving, t) == 0, position
+    return position, previous
+
+
+def _inside_solids(sim, position, moving) -> int:
+    """How many of ``position`` lie inside a static collider or one of the ``moving`` shapes."""
+    from game.sim import inside_solids
+
+    c = sim.colliders
+    return inside_solids(position, len(position), 0.0, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
+                         c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
+                         1.0 / c.cell_size, c.nx, c.ny, moving, sim.body_current)
+
+
+@pytest.mark.parametrize("point", [(0.9, 0.49), (0.9, 0.51), (0.9, 0.5), (0.7, 0.2)])
+def test_a_particle_inside_a_concave_polygon_leaves_through_its_outline(point) -> None:
+    """Put inside the solid next to the cut, a particle is pushed out of the polygon, not across the
+    cut into the next piece (and back)."""
+    sim = _corner_sim()
+    position, previous = _sweep_one(sim, point)
+    assert _inside_solids(sim, position, sim.colliders.moving) == 0, position
     assert np.allclose(position, previous, rtol=0.0, atol=1e-12)  # a correction of position only: no speed
 
 
@@ -282,20 +296,10 @@ def test_a_particle_in_the_foot_of_a_box_on_the_floor_leaves_through_a_free_face
     the bottom, out of which the floor pushed it straight back in (it stayed in the sill and ran
     along the floor at the speed the relaxation gave it)."""
     from game.level import load_level
-    from game.physics.sweep import sweep_particles
-    from game.sim import SKIN, inside_solids
 
     sim = Simulation(load_level(stress.LEVELS / "04-crate.json"))
-    c = sim.colliders
-    position = np.array([point], dtype=np.float64)
-    previous = position.copy()
-    t = sim.body_current
-    args = (c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body)
-    sweep_particles(position, previous, 1, sim.particle_radius, SKIN, 0.0, *args, c.friction, c.elasticity,
-                    c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving,
-                    t, t, np.full(1, -1), np.zeros((1, 2)), np.zeros((1, 2)))
-    assert inside_solids(position, 1, 0.0, *args, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
-                         1.0 / c.cell_size, c.nx, c.ny, c.moving[:0], t) == 0, position
+    position, _ = _sweep_one(sim, point)
+    assert _inside_solids(sim, position, sim.colliders.moving[:0]) == 0, position
     x, y = position[0]
     assert (x < 1.5 or x > 1.6) and 0.0 < y < 0.36, position  # out of a side face, standing on the floor
 

@@ -188,12 +188,19 @@ class Torricelli:
         return {"error": abs(ratio - 1.0), "speed_ratio": ratio}
 
 
+SAMPLE_EVERY = 0.1  # s: how often the floating and volume probes read their state
+
+
+def sample_due(times: list[float], now: float) -> bool:
+    """Whether a probe that sampled at ``times`` samples again at ``now`` (every SAMPLE_EVERY)."""
+    return not times or now >= times[-1] + SAMPLE_EVERY - 1e-9
+
+
 class Floating:
     """Each box's submerged fraction, sampled every 0.1 s and averaged over the last third of the
     run (at most its last 2 s): where a box floats, not the phase of its bob (a 500 box's share
     wanders by about 0.03 over a bob)."""
 
-    EVERY = 0.1
     WINDOW = 2.0
 
     def __init__(self, sim):
@@ -209,7 +216,7 @@ class Floating:
                 for e in bodies]
 
     def after_step(self, sim):
-        if not self.times or sim.time >= self.times[-1] + self.EVERY - 1e-9:
+        if sample_due(self.times, sim.time):
             self.times.append(sim.time)
             self.samples.append(self._fractions(sim))
 
@@ -233,8 +240,6 @@ class Volume:
     fill at rest density is reported beside it (``compression``, the free surface's rows packing
     closer than a spacing: a property of the settled state, see docs/accuracy.md)."""
 
-    EVERY = 0.1
-
     def __init__(self, sim):
         self.width = sim.level.world.size[0]
         self.times: list[float] = []
@@ -246,7 +251,7 @@ class Volume:
         return measure.surface_height(p.position[: p.count], sim.spacing, top=top)
 
     def after_step(self, sim):
-        if not self.times or sim.time >= self.times[-1] + self.EVERY - 1e-9:
+        if sample_due(self.times, sim.time):
             self.times.append(sim.time)
             self.surfaces.append(self._surface(sim))
 

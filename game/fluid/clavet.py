@@ -43,15 +43,16 @@ from game.fluid.boundary import (
     wall_lookup,
     wall_table,
 )
-from game.fluid.kernels import COINCIDENT, capped_move, density_errors, pair_direction, row_range, xsph_smoothing
+from game.fluid.kernels import (
+    COINCIDENT,
+    CORRECTION_SPEED,
+    capped_move,
+    density_errors,
+    pair_direction,
+    row_range,
+    xsph_smoothing,
+)
 
-# A relaxation pass removes a fixed fraction of the density error whatever the step, so the
-# velocity it leaves (move / dt) would grow without bound as substeps get shorter: an
-# overlap from an emitter or a squeeze against a wall would then blow up. The passes of one
-# substep together move no particle faster than this (m/s), of the order of a game water's sound
-# speed: a cap per pass would let a squeeze add it once per pass, and more substeps (which the
-# CFL limit adds for the fast particle it makes) would add it more often per second.
-CORRECTION_SPEED = 20.0
 # The neighbour loops may reorder and fuse floating-point operations (they then compile to vector
 # instructions) but keep IEEE semantics for NaN, infinities and signed zeros. Each particle sums
 # only its own pairs, in the grid's order, so the result does not depend on the thread count.

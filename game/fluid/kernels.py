@@ -8,6 +8,13 @@ import numba as nb
 
 GOLDEN = 0.6180339887498949
 COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic direction
+# A relaxation pass removes a fixed fraction of the density error whatever the step, so the
+# velocity it leaves (move / dt) would grow without bound as substeps get shorter: an overlap from
+# an emitter or a squeeze against a wall would then blow up. The passes of one substep together
+# move no particle faster than this (m/s, both solvers, :func:`capped_move`), of the order of a
+# game water's sound speed: a cap per pass would let a squeeze add it once per pass, and more
+# substeps (which the CFL limit adds for the fast particle it makes) would add it more often.
+CORRECTION_SPEED = 20.0
 
 
 @nb.njit(cache=True)

@@ -39,12 +39,16 @@ import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
 from game.fluid.clavet import FAST, apply_displacement, pair_viscosity, split_columns
-from game.fluid.kernels import COINCIDENT, capped_move, density_errors, pair_direction, row_range, xsph_smoothing
+from game.fluid.kernels import (
+    COINCIDENT,
+    CORRECTION_SPEED,
+    capped_move,
+    density_errors,
+    pair_direction,
+    row_range,
+    xsph_smoothing,
+)
 
-# The iterations of one substep together move no particle faster than this (m/s): an overlap from
-# an emitter or a squeeze between solids relaxes over a few substeps instead of blowing apart in
-# one (see the same limit in game.fluid.clavet).
-CORRECTION_SPEED = 20.0
 # lower bound of the multiplier's denominator, as a share of the rest density (see constraint_pass)
 MIN_DENOMINATOR = 0.25
 
