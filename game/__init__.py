@@ -15,8 +15,9 @@ _os.environ.setdefault(
     "NUMBA_CACHE_DIR",
     _os.path.join(_os.environ.get("XDG_CACHE_HOME") or _os.path.expanduser("~/.cache"), "splashbox", "numba"),
 )
-# numba's OpenMP threads spin while they wait for work. When every core is busy (the renderer's
-# own threads, a second program) a spinning thread holds up each parallel loop for a whole
-# scheduler slice: a 1,100-particle step measured 326 ms instead of 46 ms on 2 busy cores.
-# Threads that sleep while they wait lose a little wake-up latency instead (docs/performance.md).
+# numba's OpenMP threads (they run the swept clamp; the other kernels run on game.threads) spin
+# while they wait for work. When every core is busy (the renderer's own threads, a second program)
+# a spinning thread holds up each parallel loop for a whole scheduler slice: a 1,100-particle step
+# measured 326 ms instead of 46 ms on 2 busy cores. Threads that sleep while they wait lose a
+# little wake-up latency instead (docs/performance.md).
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")

@@ -43,6 +43,7 @@ from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
 from game.physics.colliders import ColliderSet
 from game.physics.sweep import deepest_overlap, find_contacts, sweep_particles, transforms_array
 from game.physics.world import WALL_THICKNESS, World
+from game.threads import split, threads
 
 DEFAULT_DT = 1.0 / 120.0
 WATER_DENSITY = 1000.0  # kg/m^2 (2-D)
@@ -67,11 +68,11 @@ class Input:
 # -- per-particle passes ---------------------------------------------------------------------
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)
 def predict(position, previous, velocity, count, gx, gy, dt, awake):
     """Gravity and prediction (step 4): v += g dt, x_prev = x, x += v dt (a sleeping particle
     stays where it is, at rest)."""
-    for i in nb.prange(count):
+    for i in range(count):
         if not awake[i]:
             previous[i, 0] = position[i, 0]
             previous[i, 1] = position[i, 1]
@@ -84,11 +85,11 @@ def predict(position, previous, velocity, count, gx, gy, dt, awake):
         position[i, 1] += velocity[i, 1] * dt
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)
 def update_velocity(position, previous, velocity, count, dt):
     """v = (x - x_prev) / dt (step 8)."""
     inv = 1.0 / dt
-    for i in nb.prange(count):
+    for i in range(count):
         velocity[i, 0] = (position[i, 0] - previous[i, 0]) * inv
         velocity[i, 1] = (position[i, 1] - previous[i, 1]) * inv
 
@@ -441,19 +442,23 @@ class Simulation:
         emitter) really get: each one's path from its point on the emitter (``start``) is swept
         against the colliders like a particle's move, so a stream never places water beyond a wall
         nearer than a step's travel (the particle keeps its speed; the next substep clamps it)."""
-        c = self.colliders
         position = np.ascontiguousarray(placed, dtype=np.float64)
         previous = np.ascontiguousarray(start, dtype=np.float64)
         n = len(position)
         current = self.body_current
+        self._sweep(position, previous, n, current, current, np.full(n, -1, dtype=np.int32), np.zeros((n, 2)),
+                    np.zeros((n, 2)))
+        return position
+
+    def _sweep(self, position, previous, n, body_previous, body_current, hit_body, hit_move, hit_point) -> None:
+        """The swept clamp of the moves ``previous -> position`` of ``n`` particles (step 7)."""
+        c = self.colliders
         sweep_particles(
             position, previous, n, self.particle_radius, SKIN, self.params["friction"],
             c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.friction,
             c.elasticity, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
-            c.nx, c.ny, c.moving, current, current, np.full(n, -1, dtype=np.int64), np.zeros((n, 2)),
-            np.zeros((n, 2)),
+            c.nx, c.ny, c.moving, body_previous, body_current, hit_body, hit_move, hit_point,
         )
-        return position
 
     # -- the step -----------------------------------------------------------------------------
     def step(self) -> None:
@@ -587,8 +592,8 @@ class Simulation:
                 return
         self.grid.sort(p)
         contacts = self.contacts
-        find_contacts(
-            p.position, n, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
+        split(
+            find_contacts, n, p.position, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
             c.vertex_count, c.outer, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
             1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
             contacts.count, contacts.distance, contacts.normal, contacts.owner, contacts.point,
@@ -599,12 +604,7 @@ class Simulation:
         # (the grid and the contacts are indexed by slot), and is removed then
         keep[:n] = True
         doomed = self._screen(keep, n)
-        sweep_particles(
-            p.position, p.previous, n, self.particle_radius, SKIN, self.params["friction"],
-            c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.friction,
-            c.elasticity, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
-            c.nx, c.ny, c.moving, previous, current, self.hit_body, self.hit_move, self.hit_point,
-        )
+        self._sweep(p.position, p.previous, n, previous, current, self.hit_body, self.hit_move, self.hit_point)
         update_velocity(p.position, p.previous, p.velocity, n, dt)
         self.fluid.viscosity(p, self.grid, dt, p.awake)
         if self.has_bodies:
@@ -853,22 +853,72 @@ def warm_up(solvers=None, notice=None) -> int:
             if time.perf_counter() - start >= 0.5 and _compiled_count() > before:
                 told.set()
                 notice("compiling the simulation kernels (only the first time on this machine, "
-                       "about 30 s for one solver on 2 cores)...")
+                       "about 15 s for one solver on 2 cores)...")
                 return
 
     watcher = threading.Thread(target=watch, daemon=True) if notice else None
     if watcher:
         watcher.start()
+    helped = 0
     try:
+        helper = _start_helper(solvers) if threads() > 1 and _cache_is_cold() else None
+        if helper is not None:
+            # two processes share the first compile: the helper the swept clamp (a third of the
+            # work), which it leaves in the cache for this one to load, this one all the rest
+            _compile(solvers, "rest")
+            helped = _helper_result(helper)
         _compile(solvers)
     finally:
         done.set()
         if watcher:
             watcher.join()
-    compiled = _compiled_count() - before
+    compiled = _compiled_count() - before + helped
     if notice and told.is_set():
         notice(f"compiled {compiled} kernels in {time.perf_counter() - start:.0f} s (cached for the next start)")
     return compiled
+
+
+def _cache_is_cold() -> bool:
+    """True when numba's cache holds no current entry for the swept clamp (a first start, or the
+    sources changed): most kernels then have to be compiled."""
+    try:
+        return not sweep_particles._cache._cache_file._load_index()
+    except Exception:  # a numba without this cache layout: compile in one process
+        return False
+
+
+HELPER = """
+import json
+from game.sim import _compile, _compiled_count
+_compile({solvers!r}, "sweep")
+print(json.dumps({{"compiled": _compiled_count()}}))
+"""
+
+
+def _start_helper(solvers):
+    """A second process compiling the swept clamp's kernels into numba's cache."""
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    try:
+        return subprocess.Popen([sys.executable, "-c", HELPER.format(solvers=list(solvers or SOLVERS))], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    except OSError:
+        return None
+
+
+def _helper_result(helper) -> int:
+    """How many kernels the helper compiled (0 if it failed: this process then compiles them)."""
+    out, _ = helper.communicate()
+    if helper.returncode != 0:
+        return 0
+    try:
+        return int(json.loads(out.strip().splitlines()[-1])["compiled"])
+    except (ValueError, KeyError, IndexError):
+        return 0
 
 
 def _compiled_count() -> int:
@@ -876,7 +926,10 @@ def _compiled_count() -> int:
     return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())
 
 
-def _compile(solvers) -> None:
+def _compile(solvers, part: str = "all") -> None:
+    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, only the swept clamp's
+    (``sweep``: the scene is built and its particles swept once), or the ``rest`` (the steps
+    with the sweep left out)."""
     from game.level import parse_level
 
     level = parse_level({
@@ -899,5 +952,12 @@ def _compile(solvers) -> None:
     }, "<warm-up>")
     for solver in solvers or SOLVERS:
         sim = Simulation(level, solver=solver)
+        if part == "sweep":
+            p = sim.particles
+            sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
+                       sim.hit_move, sim.hit_point)
+            continue
+        if part == "rest":
+            sim._sweep = lambda *args: None
         sim.run(2 * sim.dt)
         sim.summary()

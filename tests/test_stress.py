@@ -18,7 +18,6 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-import numba
 import numpy as np
 import pytest
 
@@ -31,6 +30,7 @@ from conftest import run_cli  # noqa: E402
 from game.bench import stress  # noqa: E402
 from game.level import parse_level  # noqa: E402
 from game.sim import MAX_CFL_SUBSTEPS, Simulation  # noqa: E402
+from game.threads import set_threads  # noqa: E402
 
 QUICK = {scene.name: scene for scene in stress.scenes(quick=True)}
 
@@ -41,10 +41,9 @@ KNOWN_FAILURES: dict[str, str] = {}
 def one_thread():
     """The scenes are small: on a busy machine the kernels' threads cost more than they give. The
     results are the same bits whatever the thread count (the kernels only gather)."""
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
+    previous = set_threads(1)
     yield
-    numba.set_num_threads(previous)
+    set_threads(previous)
 
 
 def _params(names):

@@ -102,11 +102,19 @@ class PhaseTimer:
     @contextmanager
     def active(self):
         sim, mod = self.sim, self._module
-        patches = [(mod, "find_contacts", "contacts"), (mod, "sweep_particles", "sweep"),
-                   (mod, "body_impulses", "coupling")]
+        patches = [(mod, "sweep_particles", "sweep"), (mod, "body_impulses", "coupling")]
         for owner, name, phase in patches:
             self._saved[(id(owner), name)] = (owner, name, getattr(owner, name))
             setattr(owner, name, self._wrap(phase, getattr(owner, name)))
+        # the contact search runs through the thread split: time the whole split
+        split = mod.split
+        kernels = {mod.find_contacts: self._wrap("contacts", split)}
+
+        def timed_split(kernel, *args):
+            return kernels.get(kernel, split)(kernel, *args)
+
+        self._saved[(id(mod), "split")] = (mod, "split", split)
+        mod.split = timed_split
         instance = [(sim.grid, "sort", "grid"), (sim.fluid, "relax", "solver"), (sim.fluid, "viscosity", "solver"),
                     (sim, "_step_bodies", "bodies"), (sim, "_zones", "zones")]
         for owner, name, phase in instance:
@@ -306,7 +314,7 @@ def write_report(folder: str, data: dict) -> None:
             ("us_per_particle_step", "µs / particle-step", ".2f"), ("density_error", "peak density error", ".3f"),
             ("substeps", "substeps", "d")] + [(f"ph_{k}", k, ".1f") for k in PHASES]
     lines = ["# Performance", "", f"{'Quick' if data['quick'] else 'Full'} run on {data['machine']['platform']}, "
-             f"{data['machine']['cpus']} CPUs, {data['machine']['numba_threads']} numba threads. "
+             f"{data['machine']['cpus']} CPUs, {data['machine']['kernel_threads']} kernel threads. "
              "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame.", "",
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
     s = data["skips"]

@@ -86,10 +86,10 @@ def write_text(path: str, text: str) -> None:
 def machine() -> dict:
     import platform
 
-    import numba
+    from game.threads import threads
 
     return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-            "cpus": os.cpu_count(), "numba_threads": numba.get_num_threads(),
+            "cpus": os.cpu_count(), "kernel_threads": threads(),
             "python": platform.python_version()}
 
 

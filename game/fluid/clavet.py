@@ -52,6 +52,7 @@ from game.fluid.kernels import (
     row_range,
     xsph_smoothing,
 )
+from game.threads import split
 
 # The neighbour loops may reorder and fuse floating-point operations (they then compile to vector
 # instructions) but keep IEEE semantics for NaN, infinities and signed zeros. Each particle sums
@@ -59,8 +60,8 @@ from game.fluid.kernels import (
 FAST = {"reassoc", "contract", "arcp"}
 
 
-@nb.njit(parallel=True, cache=True, fastmath=FAST)
-def compute_densities(xs, ys, count, particle_cell, cell_start, nx, ny, kernel_radius,
+@nb.njit(cache=True, nogil=True, fastmath=FAST)
+def compute_densities(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
                       contact_count, contact_distance, contact_normal, table,
                       density, near_density, response, active, rest_density):
     """Density, near density and the relaxation's diagonal response of every active particle
@@ -72,7 +73,7 @@ def compute_densities(xs, ys, count, particle_cell, cell_start, nx, ny, kernel_r
     compiles to vector instructions (twice as fast as the loop that skips candidates)."""
     h = kernel_radius
     inv_h = 1.0 / h
-    for i in nb.prange(count):
+    for i in range(lo, hi):
         if not active[i]:
             density[i] = rest_density
             near_density[i] = 0.0
@@ -113,7 +114,7 @@ def compute_densities(xs, ys, count, particle_cell, cell_start, nx, ny, kernel_r
         response[i] = (rho + sx * sx + sy * sy) / h
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)
 def update_pressures(count, density, near_density, response, dt, rest_density, rest_near_density,
                      relaxation, near_stiffness, pressure, displaced, pressure_step, near_pressure, active):
     """Pressure (eq. 2, clamped at zero) and near pressure (eq. 5, on excess near density only).
@@ -124,7 +125,7 @@ def update_pressures(count, density, near_density, response, dt, rest_density, r
     ``pressure_step`` gets only what this pass must still move.
     """
     dt2 = dt * dt
-    for i in nb.prange(count):
+    for i in range(count):
         if not active[i]:
             pressure_step[i] = 0.0
             near_pressure[i] = 0.0
@@ -174,8 +175,8 @@ def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_r
     return dx, dy_
 
 
-@nb.njit(parallel=True, cache=True, fastmath=FAST)
-def relax_positions(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, dt,
+@nb.njit(cache=True, nogil=True, fastmath=FAST)
+def relax_positions(lo, hi, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt,
                     pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
                     table, displacement, contact_push, awake, max_move, budget):
     """The gathered displacement of every particle (eq. 6): pairs, then walls.
@@ -190,7 +191,7 @@ def relax_positions(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kerne
     inv_h = 1.0 / h
     close2 = COINCIDENT * COINCIDENT
     half_dt2 = 0.5 * dt * dt
-    for i in nb.prange(count):
+    for i in range(lo, hi):
         dx = 0.0
         dy_ = 0.0
         if awake[i]:
@@ -232,10 +233,10 @@ def relax_positions(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kerne
         displacement[i, 1] = dy_
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)
 def apply_displacement(position, count, displacement, contact_count, contact_distance, contact_normal):
     """Move every particle by its displacement; contacts follow by their normal (linearised)."""
-    for i in nb.prange(count):
+    for i in range(count):
         dx = displacement[i, 0]
         dy = displacement[i, 1]
         position[i, 0] += dx
@@ -244,17 +245,17 @@ def apply_displacement(position, count, displacement, contact_count, contact_dis
             contact_distance[i, k] += dx * contact_normal[i, k, 0] + dy * contact_normal[i, k, 1]
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(cache=True)
 def split_columns(pairs, count, first, second):
     """``first, second = pairs[:count, 0], pairs[:count, 1]``: the neighbour loops read
     coordinates from contiguous columns."""
-    for i in nb.prange(count):
+    for i in range(count):
         first[i] = pairs[i, 0]
         second[i] = pairs[i, 1]
 
 
-@nb.njit(parallel=True, cache=True, fastmath=FAST)
-def viscosity_impulses(xs, ys, vxs, vys, count, particle_cell, cell_start, nx, ny, kernel_radius,
+@nb.njit(cache=True, nogil=True, fastmath=FAST)
+def viscosity_impulses(lo, hi, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius,
                        dt, sigma, beta, pair_limit, new_velocity, awake):
     """Pairwise viscosity impulses (algorithm 5), gathered: each particle sums its half of every
     approaching pair. Branch-free like :func:`compute_densities`: a receding pair, a candidate
@@ -262,7 +263,7 @@ def viscosity_impulses(xs, ys, vxs, vys, count, particle_cell, cell_start, nx, n
     direction and gives nothing."""
     h = kernel_radius
     inv_h = 1.0 / h
-    for i in nb.prange(count):
+    for i in range(lo, hi):
         vx = vxs[i]
         vy = vys[i]
         ax = 0.0
@@ -295,9 +296,10 @@ def pair_viscosity(particles, grid, solver, dt: float, awake) -> None:
     n = particles.count
     split_columns(particles.position, n, solver.xs, solver.ys)
     split_columns(particles.velocity, n, solver.vxs, solver.vys)
-    viscosity_impulses(
-        solver.xs, solver.ys, solver.vxs, solver.vys, n, grid.particle_cell, grid.cell_start, grid.nx, grid.ny,
-        solver.kernel_radius, dt, solver.sigma, solver.beta, solver.pair_limit, solver.new_velocity, awake,
+    split(
+        viscosity_impulses, n, solver.xs, solver.ys, solver.vxs, solver.vys, grid.particle_cell, grid.cell_start,
+        grid.nx, grid.ny, solver.kernel_radius, dt, solver.sigma, solver.beta, solver.pair_limit, solver.new_velocity,
+        awake,
     )
 
 
@@ -383,14 +385,15 @@ class ClavetSolver:
         total[:n] = carried[:n]
         self.near_pressure[:n] = 0.0
         xs, ys = self.xs, self.ys
-        grid = (n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
+        cells = (nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
         split_columns(particles.position, n, xs, ys)
         if memory > 0.0:
             # warm start: first move by the pressure carried from the last steps, so the passes
             # below correct only what that pressure leaves (the residual), not the whole weight
-            relax_positions(
-                xs, ys, particles.ids, *grid, dt, carried, self.near_pressure, contacts.count, contacts.distance,
-                contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move, self.budget,
+            split(
+                relax_positions, n, xs, ys, particles.ids, *cells, dt, carried, self.near_pressure, contacts.count,
+                contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
+                self.budget,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
@@ -401,8 +404,8 @@ class ClavetSolver:
             self.displaced[:n] = 0.0
         self.last_iterations = 0
         for iteration in range(self.iterations):
-            compute_densities(
-                xs, ys, *grid, contacts.count, contacts.distance, contacts.normal, self.table,
+            split(
+                compute_densities, n, xs, ys, *cells, contacts.count, contacts.distance, contacts.normal, self.table,
                 self.density, self.near_density, self.response, active, self.rest_density,
             )
             update_pressures(
@@ -414,10 +417,10 @@ class ClavetSolver:
             compression = mean_compression(self.density, n, self.rest_density)
             if compression < self.tolerance and iteration + 1 >= self.min_iterations:
                 break
-            relax_positions(
-                xs, ys, particles.ids, *grid, dt, self.pressure_step, self.near_pressure, contacts.count,
-                contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
-                self.budget,
+            split(
+                relax_positions, n, xs, ys, particles.ids, *cells, dt, self.pressure_step, self.near_pressure,
+                contacts.count, contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
+                self.max_move, self.budget,
             )
             apply_displacement(
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
@@ -439,8 +442,8 @@ class ClavetSolver:
             pair_viscosity(particles, nb_, self, dt, awake)
             particles.velocity[:n] = self.new_velocity[:n]
         if self.xsph > 0.0:
-            xsph_smoothing(
-                particles.position, particles.velocity, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
-                self.kernel_radius, self.xsph, self.new_velocity,
+            split(
+                xsph_smoothing, n, particles.position, particles.velocity, nb_.particle_cell, nb_.cell_start,
+                nb_.nx, nb_.ny, self.kernel_radius, self.xsph, self.new_velocity,
             )
             particles.velocity[:n] = self.new_velocity[:n]

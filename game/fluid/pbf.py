@@ -48,13 +48,14 @@ from game.fluid.kernels import (
     row_range,
     xsph_smoothing,
 )
+from game.threads import split
 
 # lower bound of the multiplier's denominator, as a share of the rest density (see constraint_pass)
 MIN_DENOMINATOR = 0.25
 
 
-@nb.njit(parallel=True, cache=True, fastmath=FAST)
-def constraint_pass(xs, ys, count, particle_cell, cell_start, nx, ny, kernel_radius,
+@nb.njit(cache=True, nogil=True, fastmath=FAST)
+def constraint_pass(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
                     contact_count, contact_distance, contact_normal, table, rest_density, softness,
                     min_denominator, relaxation, weight, multiplier, step, density, awake, active):
     """Density, constraint and multiplier update of every particle (eq. 1, 11).
@@ -68,7 +69,7 @@ def constraint_pass(xs, ys, count, particle_cell, cell_start, nx, ny, kernel_rad
     h = kernel_radius
     inv_h = 1.0 / h
     inv_rest = 1.0 / rest_density
-    for i in nb.prange(count):
+    for i in range(lo, hi):
         if not active[i]:  # asleep, far from awake water: no neighbour needs its density
             density[i] = rest_density
             step[i] = 0.0
@@ -155,8 +156,8 @@ def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, ker
     return dx, dy_
 
 
-@nb.njit(parallel=True, cache=True, fastmath=FAST)
-def displacement_pass(xs, ys, ids, count, particle_cell, cell_start, nx, ny, kernel_radius, scale,
+@nb.njit(cache=True, nogil=True, fastmath=FAST)
+def displacement_pass(lo, hi, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale,
                       step, scorr_k, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal,
                       table, displacement, contact_push, awake, max_move, budget):
     """The gathered position correction of every particle (eq. 12): pairs, then walls.
@@ -168,7 +169,7 @@ def displacement_pass(xs, ys, ids, count, particle_cell, cell_start, nx, ny, ker
     h = kernel_radius
     inv_h = 1.0 / h
     close2 = COINCIDENT * COINCIDENT
-    for i in nb.prange(count):
+    for i in range(lo, hi):
         dx = 0.0
         dy_ = 0.0
         li = step[i]
@@ -210,13 +211,13 @@ def displacement_pass(xs, ys, ids, count, particle_cell, cell_start, nx, ny, ker
         displacement[i, 1] = dy_
 
 
-@nb.njit(parallel=True, cache=True)
-def vorticity_field(position, velocity, count, particle_cell, cell_start, nx, ny, kernel_radius, inv_rest,
+@nb.njit(cache=True, nogil=True)
+def vorticity_field(lo, hi, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius, inv_rest,
                     vorticity):
     """2-D vorticity (the z component of curl v) of every particle, SPH estimate (eq. 15)."""
     h = kernel_radius
     h2 = h * h
-    for i in nb.prange(count):
+    for i in range(lo, hi):
         xi = position[i, 0]
         yi = position[i, 1]
         curl = 0.0
@@ -242,8 +243,8 @@ def vorticity_field(position, velocity, count, particle_cell, cell_start, nx, ny
         vorticity[i] = curl * inv_rest
 
 
-@nb.njit(parallel=True, cache=True)
-def vorticity_confinement(position, velocity, count, particle_cell, cell_start, nx, ny, kernel_radius,
+@nb.njit(cache=True, nogil=True)
+def vorticity_confinement(lo, hi, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius,
                           vorticity, strength, dt, new_velocity, awake):
     """Vorticity confinement (eq. 16): accelerate along N x omega, N the unit gradient of |omega|.
 
@@ -252,7 +253,7 @@ def vorticity_confinement(position, velocity, count, particle_cell, cell_start, 
     """
     h = kernel_radius
     h2 = h * h
-    for i in nb.prange(count):
+    for i in range(lo, hi):
         new_velocity[i, 0] = velocity[i, 0]
         new_velocity[i, 1] = velocity[i, 1]
         if not awake[i]:
@@ -353,8 +354,8 @@ class PBFSolver:
     def _move(self, particles, neighbours, contacts, step, scorr_k, awake) -> None:
         n = particles.count
         nb_ = neighbours
-        displacement_pass(
-            self.xs, self.ys, particles.ids, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
+        split(
+            displacement_pass, n, self.xs, self.ys, particles.ids, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
             self.kernel_radius, self.scale, step, scorr_k, self.scorr_n, self.inv_w_dq, contacts.count,
             contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
             self.max_move, self.budget,
@@ -394,8 +395,8 @@ class PBFSolver:
                 weight = 2.0 / (2.0 - rho2)
             elif iteration > 1:
                 weight = 4.0 / (4.0 - rho2 * weight)
-            constraint_pass(
-                self.xs, self.ys, n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
+            split(
+                constraint_pass, n, self.xs, self.ys, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
                 self.kernel_radius, contacts.count, contacts.distance, contacts.normal, self.table,
                 self.rest_density, self.softness, MIN_DENOMINATOR * self.rest_density, self.relaxation, weight,
                 multiplier, self.step, self.density, awake, active,
@@ -416,19 +417,18 @@ class PBFSolver:
         n = particles.count
         self._reserve(particles.capacity)
         nb_ = neighbours
-        grid = (n, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
+        cells = (nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
         if self.vorticity_strength > 0.0:
-            vorticity_field(particles.position, particles.velocity, *grid, 1.0 / self.rest_density, self.vorticity)
-            vorticity_confinement(
-                particles.position, particles.velocity, *grid, self.vorticity, self.vorticity_strength, dt,
-                self.new_velocity, awake,
+            split(vorticity_field, n, particles.position, particles.velocity, *cells, 1.0 / self.rest_density,
+                  self.vorticity)
+            split(
+                vorticity_confinement, n, particles.position, particles.velocity, *cells, self.vorticity,
+                self.vorticity_strength, dt, self.new_velocity, awake,
             )
             particles.velocity[:n] = self.new_velocity[:n]
         if self.has_viscosity:
             pair_viscosity(particles, nb_, self, dt, awake)
             particles.velocity[:n] = self.new_velocity[:n]
         if self.xsph > 0.0:
-            xsph_smoothing(
-                particles.position, particles.velocity, *grid, self.xsph, self.new_velocity,
-            )
+            split(xsph_smoothing, n, particles.position, particles.velocity, *cells, self.xsph, self.new_velocity)
             particles.velocity[:n] = self.new_velocity[:n]
