@@ -23,7 +23,7 @@ import numba
 
 # below this many particles a kernel runs in the calling thread: handing a range to a worker
 # costs about 25 microseconds, what a neighbour pass over a few hundred particles takes
-MIN_SPLIT = 1024
+MIN_SPLIT = 512
 
 _threads = max(1, int(numba.config.NUMBA_NUM_THREADS))
 _workers: list[_Worker] = []

@@ -487,6 +487,34 @@ def push_out(ex, ey, d, nx, ny, particle_radius, skin, move_x, move_y, stopped_x
     return ex, ey, stopped_x, stopped_y
 
 
+@nb.njit(cache=True, inline="always")
+def nothing_near(sx, sy, ex, ey, grow, body, cell_start, origin_x, origin_y, inv_cell, gnx, gny, moving,
+                 body_previous, body_current):
+    """True when no collider can touch the move s -> e: the static cells its box covers hold no
+    shape and every moving shape is out of reach, by the very tests :func:`earliest_hit` makes on
+    its first pass (which also cover :func:`deepest_overlap` at e). Such a move is left as it is."""
+    if not (math.isfinite(sx) and math.isfinite(sy) and math.isfinite(ex) and math.isfinite(ey)):
+        return False
+    x0 = max(int(math.floor((min(sx, ex) - origin_x) * inv_cell)), 0)
+    x1 = min(int(math.floor((max(sx, ex) - origin_x) * inv_cell)), gnx - 1)
+    y0 = max(int(math.floor((min(sy, ey) - origin_y) * inv_cell)), 0)
+    y1 = min(int(math.floor((max(sy, ey) - origin_y) * inv_cell)), gny - 1)
+    for cy in range(y0, y1 + 1):
+        if x0 <= x1 and cell_start[cy * gnx + x0] != cell_start[cy * gnx + x1 + 1]:
+            return False
+    move = math.sqrt((ex - sx) ** 2 + (ey - sy) ** 2)
+    for m in range(moving.shape[0]):
+        q = body[moving[m]]
+        cur_x = body_current[q, 0]
+        cur_y = body_current[q, 1]
+        margin = grow + move
+        margin += math.sqrt((cur_x - body_previous[q, 0]) ** 2 + (cur_y - body_previous[q, 1]) ** 2)
+        margin += body_current[q, 3] * abs(body_current[q, 2] - body_previous[q, 2])
+        if not out_of_reach(ex, ey, body_current, q, margin):
+            return False
+    return True
+
+
 @nb.njit(parallel=True, cache=True)
 def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
@@ -503,6 +531,15 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
         sy = previous[i, 1]
         ex = position[i, 0]
         ey = position[i, 1]
+        if nothing_near(sx, sy, ex, ey, particle_radius, body, cell_start, origin_x, origin_y, inv_cell, gnx, gny,
+                        moving, body_previous, body_current):
+            # most of the water, away from every collider: what the passes below would conclude
+            hit_body[i] = -1
+            hit_move[i, 0] = 0.0
+            hit_move[i, 1] = 0.0
+            hit_point[i, 0] = ex
+            hit_point[i, 1] = ey
+            continue
         target_x = ex
         target_y = ey
         touched = -1
