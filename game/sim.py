@@ -197,7 +197,7 @@ def count_in_rect(position, count, lo_x, lo_y, hi_x, hi_y):
 
 @nb.njit(cache=True)
 def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contact_push, contact_point,
-                  shape_body, hit_body, hit_move, hit_point, body_center, impulse, keep):
+                  shape_body, hit_body, hit_move, position, body_center, impulse, keep):
     """Sum, in particle order, what the fluid gave each moving body this substep (step 9).
 
     A wall push that moved a particle by d gave it momentum m d / dt: the body gets the
@@ -207,6 +207,7 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
     ``impulse[q, 3:6]``, with the inertia of the water it came from in ``impulse[q, 6:8]`` (the
     particles' mass, and their mass times the squared lever of the impulse about the body's
     centre), which sets how much of it the body can take (``Simulation._apply_body_impulses``).
+    The clamp's impulse acts where the sweep left the particle (its ``position``).
     """
     scale = particle_mass / dt
     for i in range(count):
@@ -227,8 +228,8 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
         if q >= 0:
             jx = scale * hit_move[i, 0]
             jy = scale * hit_move[i, 1]
-            rx = hit_point[i, 0] - body_center[q, 0]
-            ry = hit_point[i, 1] - body_center[q, 1]
+            rx = position[i, 0] - body_center[q, 0]
+            ry = position[i, 1] - body_center[q, 1]
             if not (np.isfinite(jx) and np.isfinite(jy) and np.isfinite(rx) and np.isfinite(ry)):
                 continue
             torque = rx * jy - ry * jx
@@ -342,7 +343,6 @@ class Simulation:
         self.keep = np.ones(capacity, dtype=np.bool_)
         self.hit_body = np.full(capacity, -1, dtype=np.int32)
         self.hit_move = np.zeros((capacity, 2))
-        self.hit_point = np.zeros((capacity, 2))
 
     def _ensure_capacity(self) -> None:
         if self.contacts.capacity < self.particles.capacity:
@@ -446,18 +446,17 @@ class Simulation:
         previous = np.ascontiguousarray(start, dtype=np.float64)
         n = len(position)
         current = self.body_current
-        self._sweep(position, previous, n, current, current, np.full(n, -1, dtype=np.int32), np.zeros((n, 2)),
-                    np.zeros((n, 2)))
+        self._sweep(position, previous, n, current, current, np.full(n, -1, dtype=np.int32), np.zeros((n, 2)))
         return position
 
-    def _sweep(self, position, previous, n, body_previous, body_current, hit_body, hit_move, hit_point) -> None:
+    def _sweep(self, position, previous, n, body_previous, body_current, hit_body, hit_move) -> None:
         """The swept clamp of the moves ``previous -> position`` of ``n`` particles (step 7)."""
         c = self.colliders
         sweep_particles(
             position, previous, n, self.particle_radius, SKIN, self.params["friction"],
             c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.friction,
             c.elasticity, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
-            c.nx, c.ny, c.moving, body_previous, body_current, hit_body, hit_move, hit_point,
+            c.nx, c.ny, c.moving, body_previous, body_current, hit_body, hit_move,
         )
 
     # -- the step -----------------------------------------------------------------------------
@@ -604,13 +603,13 @@ class Simulation:
         # (the grid and the contacts are indexed by slot), and is removed then
         keep[:n] = True
         doomed = self._screen(keep, n)
-        self._sweep(p.position, p.previous, n, previous, current, self.hit_body, self.hit_move, self.hit_point)
+        self._sweep(p.position, p.previous, n, previous, current, self.hit_body, self.hit_move)
         update_velocity(p.position, p.previous, p.velocity, n, dt)
         self.fluid.viscosity(p, self.grid, dt, p.awake)
         if self.has_bodies:
             body_impulses(
                 n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, contacts.point, c.body,
-                self.hit_body, self.hit_move, self.hit_point, current, self.impulse, keep,
+                self.hit_body, self.hit_move, p.position, current, self.impulse, keep,
             )
         # a particle that became non-finite is removed before it can poison the grid
         if self._screen(keep, n) + doomed:
@@ -955,7 +954,7 @@ def _compile(solvers, part: str = "all") -> None:
         if part == "sweep":
             p = sim.particles
             sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
-                       sim.hit_move, sim.hit_point)
+                       sim.hit_move)
             continue
         if part == "rest":
             sim._sweep = lambda *args: None

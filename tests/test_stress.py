@@ -254,17 +254,10 @@ def test_the_cut_between_a_concave_polygons_pieces_is_no_surface() -> None:
 
 def _sweep_one(sim, point):
     """One particle at ``point``, standing still, through the sim's sweep: (position, previous)."""
-    from game.physics.sweep import sweep_particles
-    from game.sim import SKIN
-
-    c = sim.colliders
     position = np.array([point], dtype=np.float64)
     previous = position.copy()
     t = sim.body_current
-    sweep_particles(position, previous, 1, sim.particle_radius, SKIN, 0.0, c.kind, c.radius, c.a, c.b, c.vertices,
-                    c.vertex_start, c.vertex_count, c.outer, c.body, c.friction, c.elasticity, c.cell_start,
-                    c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, t, t,
-                    np.full(1, -1), np.zeros((1, 2)), np.zeros((1, 2)))
+    sim._sweep(position, previous, 1, t, t, np.full(1, -1, dtype=np.int32), np.zeros((1, 2)))
     return position, previous
 
 

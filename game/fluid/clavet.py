@@ -116,13 +116,13 @@ def compute_densities(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_
 
 @nb.njit(cache=True)
 def update_pressures(count, density, near_density, response, dt, rest_density, rest_near_density,
-                     relaxation, near_stiffness, pressure, displaced, pressure_step, near_pressure, active):
+                     relaxation, near_stiffness, pressure, pressure_step, near_pressure, active):
     """Pressure (eq. 2, clamped at zero) and near pressure (eq. 5, on excess near density only).
 
     ``pressure`` holds the pressure this pass starts from (before the first pass of a step,
-    the carried pressure) and receives the corrected total; ``displaced`` is the pressure
-    whose displacement was already applied this step (zero before the first pass), so that
-    ``pressure_step`` gets only what this pass must still move.
+    the carried pressure) and receives the corrected total. Its displacement was applied already
+    (by the warm start, or by the passes before), so ``pressure_step`` gets only the change,
+    what this pass must still move.
     """
     dt2 = dt * dt
     for i in range(count):
@@ -135,8 +135,7 @@ def update_pressures(count, density, near_density, response, dt, rest_density, r
         total = pressure[i] + stiffness * error * rest_density
         if total < 0.0:
             total = 0.0
-        pressure_step[i] = total - displaced[i]
-        displaced[i] = total
+        pressure_step[i] = total - pressure[i]
         pressure[i] = total
         excess = near_density[i] - rest_near_density
         near_pressure[i] = near_stiffness * stiffness * excess if excess > 0.0 else 0.0
@@ -354,7 +353,6 @@ class ClavetSolver:
         self.density = np.zeros(capacity)
         self.near_density = np.zeros(capacity)
         self.response = np.zeros(capacity)
-        self.displaced = np.zeros(capacity)
         self.total_pressure = np.zeros(capacity)
         self.pressure_step = np.zeros(capacity)
         self.near_pressure = np.zeros(capacity)
@@ -365,7 +363,7 @@ class ClavetSolver:
         self.ys = np.zeros(capacity)
         # the velocity columns of the viscosity pass reuse two arrays the relaxation fills afresh
         self.vxs = self.response
-        self.vys = self.displaced
+        self.vys = self.near_density
 
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
         """Move particles toward rest density (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
@@ -382,7 +380,8 @@ class ClavetSolver:
         memory = self.params["pressure_memory"]
         carried = particles.pressure
         total = self.total_pressure
-        total[:n] = carried[:n]
+        # without memory the step starts from no pressure (the published method)
+        total[:n] = carried[:n] if memory > 0.0 else 0.0
         self.near_pressure[:n] = 0.0
         xs, ys = self.xs, self.ys
         cells = (nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
@@ -399,9 +398,6 @@ class ClavetSolver:
                 particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
             )
             split_columns(particles.position, n, xs, ys)
-            self.displaced[:n] = carried[:n]
-        else:
-            self.displaced[:n] = 0.0
         self.last_iterations = 0
         for iteration in range(self.iterations):
             split(
@@ -411,7 +407,7 @@ class ClavetSolver:
             update_pressures(
                 n, self.density, self.near_density, self.response, dt, self.rest_density,
                 self.rest_near_density, self.params["relaxation"], self.params["near_stiffness"],
-                total, self.displaced, self.pressure_step, self.near_pressure, active,
+                total, self.pressure_step, self.near_pressure, active,
             )
             self.last_iterations = iteration + 1
             compression = mean_compression(self.density, n, self.rest_density)
@@ -428,7 +424,8 @@ class ClavetSolver:
             split_columns(particles.position, n, xs, ys)
         # the carried pressure follows the solved one slowly (an integral term: a deep column
         # ends up held by pressure, not by compression; too fast a follower rings)
-        carried[:n] += memory * (total[:n] - carried[:n])
+        if memory > 0.0:
+            carried[:n] += memory * (total[:n] - carried[:n])
         if n and active[:n].any():
             self.max_density_error, self.mean_density_error = density_errors(self.density, n, self.rest_density,
                                                                              active)

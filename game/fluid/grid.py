@@ -99,10 +99,10 @@ class Grid:
         self.origin = (float(lower[0]), float(lower[1]))
         self.nx = max(1, int(np.ceil((upper[0] - lower[0]) / cell_size)))
         self.ny = max(1, int(np.ceil((upper[1] - lower[1]) / cell_size)))
-        self.cell_start = np.zeros(self.nx * self.ny + 1, dtype=np.int64)
-        self.particle_cell = np.zeros(0, dtype=np.int64)
-        self._order = np.zeros(0, dtype=np.int64)
-        self._cell = np.zeros(0, dtype=np.int64)
+        self.cell_start = np.zeros(self.nx * self.ny + 1, dtype=np.int32)
+        self.particle_cell = np.zeros(0, dtype=np.int32)
+        self._order = np.zeros(0, dtype=np.int32)
+        self._cell = np.zeros(0, dtype=np.int32)
         self._rows = np.zeros((0, 2))
         self._values = np.zeros(0)
         self._ints = np.zeros(0, dtype=np.int64)
@@ -113,8 +113,8 @@ class Grid:
 
     def _scratch(self, capacity: int) -> None:
         if len(self._order) < capacity:
-            self._order = np.zeros(capacity, dtype=np.int64)
-            self.particle_cell = np.zeros(capacity, dtype=np.int64)
+            self._order = np.zeros(capacity, dtype=np.int32)
+            self.particle_cell = np.zeros(capacity, dtype=np.int32)
             # scratch, one buffer seen three ways (the gathers run one after another); the sort's
             # per-slot cells go in particle_cell, which is filled again once the slots are sorted
             self._rows = np.zeros((capacity, 2))

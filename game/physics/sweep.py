@@ -519,12 +519,12 @@ def nothing_near(sx, sy, ex, ey, grow, body, cell_start, origin_x, origin_y, inv
 def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
                     cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
-                    body_previous, body_current, hit_body, hit_move, hit_point):
+                    body_previous, body_current, hit_body, hit_move):
     """Clamp every particle's move previous -> position against the colliders (step 7).
 
     ``hit_body[i]`` gets the moving body whose surface stopped the particle (-1: none or a
-    static one), ``hit_move[i]`` what the clamp took off the particle's move (m), and
-    ``hit_point[i]`` where (world), so the coupling can give the body the opposite impulse.
+    static one) and ``hit_move[i]`` what the clamp took off the particle's move (m), so the
+    coupling can give the body the opposite impulse where the particle ends (its new position).
     """
     for i in nb.prange(count):
         sx = previous[i, 0]
@@ -537,8 +537,6 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
             hit_body[i] = -1
             hit_move[i, 0] = 0.0
             hit_move[i, 1] = 0.0
-            hit_point[i, 0] = ex
-            hit_point[i, 1] = ey
             continue
         target_x = ex
         target_y = ey
@@ -644,8 +642,6 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
         hit_body[i] = touched
         hit_move[i, 0] = target_x - fixed_x
         hit_move[i, 1] = target_y - fixed_y
-        hit_point[i, 0] = ex
-        hit_point[i, 1] = ey
 
 
 @nb.njit(cache=True, nogil=True)
