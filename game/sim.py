@@ -44,6 +44,7 @@ from game.physics.colliders import ColliderSet
 from game.physics.sweep import deepest_overlap, find_contacts, sweep_particles, transforms_array
 from game.physics.world import WALL_THICKNESS, World
 from game.threads import split, threads
+from game.threads import start as start_threads
 
 DEFAULT_DT = 1.0 / 120.0
 WATER_DENSITY = 1000.0  # kg/m^2 (2-D)
@@ -859,6 +860,7 @@ def warm_up(solvers=None, notice=None) -> int:
     if watcher:
         watcher.start()
     helped = 0
+    start_threads()
     try:
         helper = _start_helper(solvers) if threads() > 1 and _cache_is_cold() else None
         if helper is not None:

@@ -95,6 +95,17 @@ def set_threads(count: int) -> int:
     return previous
 
 
+def start() -> None:
+    """Start the worker threads now rather than at the first large kernel (the warm-up does)."""
+    with _lock:
+        _spawn(_threads)
+
+
+def _spawn(parts: int) -> None:
+    while len(_workers) < parts - 1:
+        _workers.append(_Worker(f"splashbox-kernel-{len(_workers) + 1}"))
+
+
 def ranges(count: int, parts: int) -> list[tuple[int, int]]:
     """``[0, count)`` cut into ``parts`` contiguous ranges, as equal as they come."""
     return [(count * k // parts, count * (k + 1) // parts) for k in range(parts)]
@@ -107,8 +118,7 @@ def split(kernel, count: int, *args) -> None:
         kernel(0, count, *args)
         return
     with _lock:
-        while len(_workers) < parts - 1:
-            _workers.append(_Worker(f"splashbox-kernel-{len(_workers) + 1}"))
+        _spawn(parts)
         cuts = ranges(count, parts)
         for worker, (lo, hi) in zip(_workers, cuts[1:]):
             worker.start(kernel, (lo, hi) + args)

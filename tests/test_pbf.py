@@ -50,15 +50,16 @@ def test_the_position_correction_conserves_momentum():
     contacts = Contacts(n)
     awake = np.ones(n, dtype=np.bool_)
     solver._reserve(n)
+    moves = grid.rows(n)
     step = np.random.default_rng(2).uniform(-0.05, 0.0, n)
     xs = np.ascontiguousarray(particles.position[:n, 0])
     ys = np.ascontiguousarray(particles.position[:n, 1])
     displacement_pass(
         0, n, xs, ys, particles.ids, grid.particle_cell, grid.cell_start, grid.nx, grid.ny,
         solver.kernel_radius, solver.scale, step, 0.0, 4, solver.inv_w_dq, contacts.count, contacts.distance,
-        contacts.normal, solver.table, solver.displacement, contacts.push, awake, 1.0, np.full(n, 1.0),
+        contacts.normal, solver.table, moves, contacts.push, awake, 1.0, np.full(n, 1.0),
     )
-    moves = solver.displacement[:n]
+    moves = moves[:n]
     assert np.max(np.abs(moves)) > 1e-5  # it did move particles
     assert np.all(np.abs(moves.sum(axis=0)) < 1e-12 * n)
 

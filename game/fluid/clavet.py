@@ -356,8 +356,6 @@ class ClavetSolver:
         self.total_pressure = np.zeros(capacity)
         self.pressure_step = np.zeros(capacity)
         self.near_pressure = np.zeros(capacity)
-        self.displacement = np.zeros((capacity, 2))
-        self.new_velocity = self.displacement  # the relaxation and the velocity passes take turns
         self.budget = np.zeros(capacity)  # how far the passes may still move a particle this substep
         self.xs = np.zeros(capacity)
         self.ys = np.zeros(capacity)
@@ -373,6 +371,8 @@ class ClavetSolver:
             active = awake
         n = particles.count
         self._reserve(particles.capacity)
+        # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
+        self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
         nb_ = neighbours
         self.max_move = 0.25 * self.kernel_radius
         self.budget[:n] = CORRECTION_SPEED * dt
@@ -434,6 +434,8 @@ class ClavetSolver:
         """Pairwise viscosity impulses on the velocities (after ``v = (x - x_prev) / dt``)."""
         n = particles.count
         self._reserve(particles.capacity)
+        # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
+        self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
         nb_ = neighbours
         if self.has_viscosity:
             pair_viscosity(particles, nb_, self, dt, awake)

@@ -122,6 +122,12 @@ class Grid:
             self._ints = self._rows.reshape(-1).view(np.int64)[:capacity]
             self._cell = self.particle_cell
 
+    def rows(self, capacity: int) -> np.ndarray:
+        """The sort's (capacity, 2) scratch, lent to a solver for what its passes compute between
+        one sort and the next (displacements, new velocities): one buffer fewer per particle."""
+        self._scratch(capacity)
+        return self._rows
+
     def sort(self, particles) -> None:
         """Bin the alive particles and permute every carried array into canonical cell order."""
         n = particles.count

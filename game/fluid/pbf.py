@@ -340,8 +340,6 @@ class PBFSolver:
         self.density = np.zeros(capacity)
         self.multiplier = np.zeros(capacity)
         self.step = np.zeros(capacity)
-        self.displacement = np.zeros((capacity, 2))
-        self.new_velocity = self.displacement  # the relaxation and the velocity passes take turns
         self.budget = np.zeros(capacity)  # how far the iterations may still move a particle this substep
         self.xs = np.zeros(capacity)
         self.ys = np.zeros(capacity)
@@ -373,6 +371,8 @@ class PBFSolver:
             active = awake
         n = particles.count
         self._reserve(particles.capacity)
+        # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
+        self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
         nb_ = neighbours
         self.max_move = 0.25 * self.kernel_radius
         self.budget[:n] = CORRECTION_SPEED * dt
@@ -416,6 +416,8 @@ class PBFSolver:
         """Vorticity confinement, pairwise viscosity and XSPH on the velocities (after ``v = (x - x_prev) / dt``)."""
         n = particles.count
         self._reserve(particles.capacity)
+        # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
+        self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
         nb_ = neighbours
         cells = (nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
         if self.vorticity_strength > 0.0:
