@@ -60,12 +60,36 @@ from game.threads import split
 FAST = {"reassoc", "contract", "arcp"}
 
 
+@nb.njit(cache=True)
+def update_pressure(i, rho, rho_near, response, dt2, rest_density, rest_near_density, relaxation, near_stiffness,
+                    pressure, pressure_step, near_pressure):
+    """Pressure (eq. 2, clamped at zero) and near pressure (eq. 5, on excess near density only) of
+    particle ``i`` from its density ``rho``, near density and response.
+
+    ``pressure[i]`` holds the pressure this pass starts from (before the first pass of a step,
+    the carried pressure) and receives the corrected total. Its displacement was applied already
+    (by the warm start, or by the passes before), so ``pressure_step[i]`` gets only the change,
+    what this pass must still move. Called by :func:`compute_densities` as soon as a particle's
+    sums are done, so its near density and response need no arrays of their own."""
+    stiffness = relaxation / max(dt2 * response, 1e-12)
+    error = rho / rest_density - 1.0
+    total = pressure[i] + stiffness * error * rest_density
+    if total < 0.0:
+        total = 0.0
+    pressure_step[i] = total - pressure[i]
+    pressure[i] = total
+    excess = rho_near - rest_near_density
+    near_pressure[i] = near_stiffness * stiffness * excess if excess > 0.0 else 0.0
+
+
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
 def compute_densities(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
                       contact_count, contact_distance, contact_normal, table,
-                      density, near_density, response, active, rest_density):
+                      density, active, rest_density, dt2, rest_near_density, relaxation, near_stiffness,
+                      pressure, pressure_step, near_pressure):
     """Density, near density and the relaxation's diagonal response of every active particle
-    (eq. 1, 4); a sleeping one far from awake water is given the rest density.
+    (eq. 1, 4), and from them its pressures (:func:`update_pressure`); a sleeping one far from
+    awake water is given the rest density and moves no neighbour.
 
     The neighbour loop has no branch: a candidate beyond the kernel radius weighs zero, and the
     particle itself (and a neighbour at the same point, whose direction is undefined) adds
@@ -76,8 +100,8 @@ def compute_densities(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_
     for i in range(lo, hi):
         if not active[i]:
             density[i] = rest_density
-            near_density[i] = 0.0
-            response[i] = 1.0
+            pressure_step[i] = 0.0
+            near_pressure[i] = 0.0
             continue
         xi = xs[i]
         yi = ys[i]
@@ -109,36 +133,10 @@ def compute_densities(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_
             sx -= push * contact_normal[i, k, 0]
             sy -= push * contact_normal[i, k, 1]
         density[i] = rho
-        near_density[i] = rho_near
-        # d rho_i / d P_i = -(dt^2 / h)(rho_i + |S_i|^2); dt^2 is applied by the caller
-        response[i] = (rho + sx * sx + sy * sy) / h
-
-
-@nb.njit(cache=True)
-def update_pressures(count, density, near_density, response, dt, rest_density, rest_near_density,
-                     relaxation, near_stiffness, pressure, pressure_step, near_pressure, active):
-    """Pressure (eq. 2, clamped at zero) and near pressure (eq. 5, on excess near density only).
-
-    ``pressure`` holds the pressure this pass starts from (before the first pass of a step,
-    the carried pressure) and receives the corrected total. Its displacement was applied already
-    (by the warm start, or by the passes before), so ``pressure_step`` gets only the change,
-    what this pass must still move.
-    """
-    dt2 = dt * dt
-    for i in range(count):
-        if not active[i]:
-            pressure_step[i] = 0.0
-            near_pressure[i] = 0.0
-            continue
-        stiffness = relaxation / max(dt2 * response[i], 1e-12)
-        error = density[i] / rest_density - 1.0
-        total = pressure[i] + stiffness * error * rest_density
-        if total < 0.0:
-            total = 0.0
-        pressure_step[i] = total - pressure[i]
-        pressure[i] = total
-        excess = near_density[i] - rest_near_density
-        near_pressure[i] = near_stiffness * stiffness * excess if excess > 0.0 else 0.0
+        # d rho_i / d P_i = -(dt^2 / h)(rho_i + |S_i|^2); dt^2 is applied in update_pressure
+        response = (rho + sx * sx + sy * sy) / h
+        update_pressure(i, rho, rho_near, response, dt2, rest_density, rest_near_density, relaxation, near_stiffness,
+                        pressure, pressure_step, near_pressure)
 
 
 @nb.njit(cache=True, inline="always")
@@ -351,8 +349,6 @@ class ClavetSolver:
             return
         self.capacity = capacity
         self.density = np.zeros(capacity)
-        self.near_density = np.zeros(capacity)
-        self.response = np.zeros(capacity)
         self.total_pressure = np.zeros(capacity)
         self.pressure_step = np.zeros(capacity)
         self.near_pressure = np.zeros(capacity)
@@ -360,8 +356,8 @@ class ClavetSolver:
         self.xs = np.zeros(capacity)
         self.ys = np.zeros(capacity)
         # the velocity columns of the viscosity pass reuse two arrays the relaxation fills afresh
-        self.vxs = self.response
-        self.vys = self.near_density
+        self.vxs = self.pressure_step
+        self.vys = self.near_pressure
 
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
         """Move particles toward rest density (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
@@ -402,12 +398,8 @@ class ClavetSolver:
         for iteration in range(self.iterations):
             split(
                 compute_densities, n, xs, ys, *cells, contacts.count, contacts.distance, contacts.normal, self.table,
-                self.density, self.near_density, self.response, active, self.rest_density,
-            )
-            update_pressures(
-                n, self.density, self.near_density, self.response, dt, self.rest_density,
-                self.rest_near_density, self.params["relaxation"], self.params["near_stiffness"],
-                total, self.pressure_step, self.near_pressure, active,
+                self.density, active, self.rest_density, dt * dt, self.rest_near_density, self.params["relaxation"],
+                self.params["near_stiffness"], total, self.pressure_step, self.near_pressure,
             )
             self.last_iterations = iteration + 1
             compression = mean_compression(self.density, n, self.rest_density)
