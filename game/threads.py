@@ -1,6 +1,6 @@
 """The particle loops' threads: a kernel over ``[0, count)`` runs as one contiguous range per thread.
 
-Every per-particle kernel is compiled with ``nogil=True`` and takes the range ``lo, hi`` it
+Every per-particle kernel is compiled with ``nogil=True`` and takes the range ``start, stop`` it
 covers as its first two arguments; :func:`split` runs the first range in the calling thread
 and the others in a small pool of worker threads, and returns when all are done. Each particle
 writes only its own slots and reads what no range writes (the kernels gather), so the result
@@ -112,7 +112,7 @@ def ranges(count: int, parts: int) -> list[tuple[int, int]]:
 
 
 def split(kernel, count: int, *args) -> None:
-    """``kernel(lo, hi, *args)`` over ``[0, count)``, one contiguous range per thread."""
+    """``kernel(start, stop, *args)`` over ``[0, count)``, one contiguous range per thread."""
     parts = _threads if count >= MIN_SPLIT else 1
     if parts == 1:
         kernel(0, count, *args)

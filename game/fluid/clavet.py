@@ -83,7 +83,7 @@ def update_pressure(i, rho, rho_near, response, dt2, rest_density, rest_near_den
 
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
-def compute_densities(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
+def compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
                       contact_count, contact_distance, contact_normal, table,
                       density, active, rest_density, dt2, rest_near_density, relaxation, near_stiffness,
                       pressure, pressure_step, near_pressure):
@@ -97,7 +97,7 @@ def compute_densities(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_
     compiles to vector instructions (twice as fast as the loop that skips candidates)."""
     h = kernel_radius
     inv_h = 1.0 / h
-    for i in range(lo, hi):
+    for i in range(start, stop):
         if not active[i]:
             density[i] = rest_density
             pressure_step[i] = 0.0
@@ -173,7 +173,7 @@ def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_r
 
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
-def relax_positions(lo, hi, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt,
+def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt,
                     pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
                     table, displacement, contact_push, awake, max_move, budget):
     """The gathered displacement of every particle (eq. 6): pairs, then walls.
@@ -188,7 +188,7 @@ def relax_positions(lo, hi, xs, ys, ids, particle_cell, cell_start, nx, ny, kern
     inv_h = 1.0 / h
     close2 = COINCIDENT * COINCIDENT
     half_dt2 = 0.5 * dt * dt
-    for i in range(lo, hi):
+    for i in range(start, stop):
         dx = 0.0
         dy_ = 0.0
         if awake[i]:
@@ -252,7 +252,7 @@ def split_columns(pairs, count, first, second):
 
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
-def viscosity_impulses(lo, hi, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius,
+def viscosity_impulses(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius,
                        dt, sigma, beta, pair_limit, new_velocity, awake):
     """Pairwise viscosity impulses (algorithm 5), gathered: each particle sums its half of every
     approaching pair. Branch-free like :func:`compute_densities`: a receding pair, a candidate
@@ -260,7 +260,7 @@ def viscosity_impulses(lo, hi, xs, ys, vxs, vys, particle_cell, cell_start, nx, 
     direction and gives nothing."""
     h = kernel_radius
     inv_h = 1.0 / h
-    for i in range(lo, hi):
+    for i in range(start, stop):
         vx = vxs[i]
         vy = vys[i]
         ax = 0.0

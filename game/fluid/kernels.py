@@ -87,7 +87,7 @@ def capped_move(dx, dy, max_move, budget, i):
 
 
 @nb.njit(cache=True, nogil=True)
-def xsph_smoothing(lo, hi, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius, strength,
+def xsph_smoothing(start, stop, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius, strength,
                    new_velocity):
     """XSPH (Monaghan 1989): each velocity moves ``strength`` of the way toward its neighbours'
     kernel-weighted mean, ``v_i += c sum_j w_ij (v_j - v_i) / sum_j w_ij`` with w = (1 - q)^2.
@@ -95,7 +95,7 @@ def xsph_smoothing(lo, hi, position, velocity, particle_cell, cell_start, nx, ny
     price of exact momentum conservation (each particle divides by its own weight sum)."""
     h = kernel_radius
     h2 = h * h
-    for i in range(lo, hi):
+    for i in range(start, stop):
         xi = position[i, 0]
         yi = position[i, 1]
         sx = 0.0

@@ -55,7 +55,7 @@ MIN_DENOMINATOR = 0.25
 
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
-def constraint_pass(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
+def constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
                     contact_count, contact_distance, contact_normal, table, rest_density, softness,
                     min_denominator, relaxation, weight, multiplier, step, density, awake, active):
     """Density, constraint and multiplier update of every particle (eq. 1, 11).
@@ -69,7 +69,7 @@ def constraint_pass(lo, hi, xs, ys, particle_cell, cell_start, nx, ny, kernel_ra
     h = kernel_radius
     inv_h = 1.0 / h
     inv_rest = 1.0 / rest_density
-    for i in range(lo, hi):
+    for i in range(start, stop):
         if not active[i]:  # asleep, far from awake water: no neighbour needs its density
             density[i] = rest_density
             step[i] = 0.0
@@ -157,7 +157,7 @@ def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, ker
 
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
-def displacement_pass(lo, hi, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale,
+def displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale,
                       step, scorr_k, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal,
                       table, displacement, contact_push, awake, max_move, budget):
     """The gathered position correction of every particle (eq. 12): pairs, then walls.
@@ -169,7 +169,7 @@ def displacement_pass(lo, hi, xs, ys, ids, particle_cell, cell_start, nx, ny, ke
     h = kernel_radius
     inv_h = 1.0 / h
     close2 = COINCIDENT * COINCIDENT
-    for i in range(lo, hi):
+    for i in range(start, stop):
         dx = 0.0
         dy_ = 0.0
         li = step[i]
@@ -212,12 +212,12 @@ def displacement_pass(lo, hi, xs, ys, ids, particle_cell, cell_start, nx, ny, ke
 
 
 @nb.njit(cache=True, nogil=True)
-def vorticity_field(lo, hi, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius, inv_rest,
+def vorticity_field(start, stop, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius, inv_rest,
                     vorticity):
     """2-D vorticity (the z component of curl v) of every particle, SPH estimate (eq. 15)."""
     h = kernel_radius
     h2 = h * h
-    for i in range(lo, hi):
+    for i in range(start, stop):
         xi = position[i, 0]
         yi = position[i, 1]
         curl = 0.0
@@ -244,7 +244,7 @@ def vorticity_field(lo, hi, position, velocity, particle_cell, cell_start, nx, n
 
 
 @nb.njit(cache=True, nogil=True)
-def vorticity_confinement(lo, hi, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius,
+def vorticity_confinement(start, stop, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius,
                           vorticity, strength, dt, new_velocity, awake):
     """Vorticity confinement (eq. 16): accelerate along N x omega, N the unit gradient of |omega|.
 
@@ -253,7 +253,7 @@ def vorticity_confinement(lo, hi, position, velocity, particle_cell, cell_start,
     """
     h = kernel_radius
     h2 = h * h
-    for i in range(lo, hi):
+    for i in range(start, stop):
         new_velocity[i, 0] = velocity[i, 0]
         new_velocity[i, 1] = velocity[i, 1]
         if not awake[i]:

@@ -645,13 +645,13 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
 
 
 @nb.njit(cache=True, nogil=True)
-def find_contacts(lo, hi, position, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+def find_contacts(start, stop, position, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                   group, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
                   contact_count, contact_distance, contact_normal, contact_owner, contact_point):
     """For every particle the nearest surfaces within ``reach`` (one per collider group, at most
     ``contact_distance.shape[1]``, nearest first): distance, outward normal and shape index."""
     slots = contact_distance.shape[1]
-    for i in range(lo, hi):
+    for i in range(start, stop):
         px = position[i, 0]
         py = position[i, 1]
         n = 0
