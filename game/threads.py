@@ -17,6 +17,7 @@ unless :func:`set_threads` changed it, for both pools.
 
 from __future__ import annotations
 
+import os
 import threading
 
 import numba
@@ -73,6 +74,17 @@ class _Worker:
         self._go.release()
         self._done.acquire()
         self._thread.join()
+
+
+def _forget_workers() -> None:
+    """In a forked child the workers' threads do not exist: start new ones when needed."""
+    global _lock
+    _workers.clear()
+    _lock = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_workers)
 
 
 def threads() -> int:
