@@ -46,6 +46,7 @@ from game.fluid.boundary import (
 from game.fluid.kernels import (
     COINCIDENT,
     CORRECTION_SPEED,
+    FAST,
     capped_move,
     density_errors,
     pair_direction,
@@ -53,11 +54,6 @@ from game.fluid.kernels import (
     xsph_smoothing,
 )
 from game.threads import split
-
-# The neighbour loops may reorder and fuse floating-point operations (they then compile to vector
-# instructions) but keep IEEE semantics for NaN, infinities and signed zeros. Each particle sums
-# only its own pairs, in the grid's order, so the result does not depend on the thread count.
-FAST = {"reassoc", "contract", "arcp"}
 
 
 @nb.njit(cache=True)
@@ -300,6 +296,18 @@ def pair_viscosity(particles, grid, solver, dt: float, awake) -> None:
     )
 
 
+def xsph_velocities(particles, grid, solver) -> None:
+    """Run :func:`~game.fluid.kernels.xsph_smoothing` with ``solver``'s strength and work columns
+    into ``solver.new_velocity`` (shared by both solvers)."""
+    n = particles.count
+    split_columns(particles.position, n, solver.xs, solver.ys)
+    split_columns(particles.velocity, n, solver.vxs, solver.vys)
+    split(
+        xsph_smoothing, n, solver.xs, solver.ys, solver.vxs, solver.vys, grid.particle_cell, grid.cell_start,
+        grid.nx, grid.ny, solver.kernel_radius, solver.xsph, solver.new_velocity,
+    )
+
+
 @nb.njit(cache=True)
 def mean_compression(density, count, rest_density):
     """Mean of max(rho / rho0 - 1, 0): the compression the relaxation must remove (fixed order)."""
@@ -433,8 +441,5 @@ class ClavetSolver:
             pair_viscosity(particles, nb_, self, dt, awake)
             particles.velocity[:n] = self.new_velocity[:n]
         if self.xsph > 0.0:
-            split(
-                xsph_smoothing, n, particles.position, particles.velocity, nb_.particle_cell, nb_.cell_start,
-                nb_.nx, nb_.ny, self.kernel_radius, self.xsph, self.new_velocity,
-            )
+            xsph_velocities(particles, nb_, self)
             particles.velocity[:n] = self.new_velocity[:n]

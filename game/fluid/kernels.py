@@ -15,6 +15,10 @@ COINCIDENT = 1e-9  # pairs closer than this (m) separate along a deterministic d
 # game water's sound speed: a cap per pass would let a squeeze add it once per pass, and more
 # substeps (which the CFL limit adds for the fast particle it makes) would add it more often.
 CORRECTION_SPEED = 20.0
+# The neighbour loops may reorder and fuse floating-point operations (they then compile to vector
+# instructions) but keep IEEE semantics for NaN, infinities and signed zeros. Each particle sums
+# only its own pairs, in the grid's order, so the result does not depend on the thread count.
+FAST = {"reassoc", "contract", "arcp"}
 
 
 @nb.njit(cache=True)
@@ -86,43 +90,44 @@ def capped_move(dx, dy, max_move, budget, i):
     return dx * scale, dy * scale, scale
 
 
-@nb.njit(cache=True, nogil=True)
-def xsph_smoothing(start, stop, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius, strength,
+@nb.njit(cache=True, nogil=True, fastmath=FAST)
+def xsph_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, strength,
                    new_velocity):
     """XSPH (Monaghan 1989): each velocity moves ``strength`` of the way toward its neighbours'
     kernel-weighted mean, ``v_i += c sum_j w_ij (v_j - v_i) / sum_j w_ij`` with w = (1 - q)^2.
     It damps particle-scale noise; the normalisation makes it stable for any c in [0, 1], at the
-    price of exact momentum conservation (each particle divides by its own weight sum)."""
+    price of exact momentum conservation (each particle divides by its own weight sum).
+
+    Branch-free over the position and velocity columns like the solvers' passes: a candidate
+    beyond the kernel radius weighs zero, the particle itself adds nothing to the sums but its
+    weight of one, which is taken off."""
     h = kernel_radius
-    h2 = h * h
+    inv_h = 1.0 / h
     for i in range(start, stop):
-        xi = position[i, 0]
-        yi = position[i, 1]
+        xi = xs[i]
+        yi = ys[i]
+        vx = vxs[i]
+        vy = vys[i]
         sx = 0.0
         sy = 0.0
-        total = 0.0
+        total = -1.0  # the particle itself weighs (1 - 0)^2 = 1
         cell = particle_cell[i]
         for dy in range(-1, 2):
             lo, hi = row_range(cell_start, nx, ny, cell, dy)
             for j in range(lo, hi):
-                if j == i:
-                    continue
-                rx = position[j, 0] - xi
-                ry = position[j, 1] - yi
-                r2 = rx * rx + ry * ry
-                if r2 >= h2:
-                    continue
-                w = 1.0 - math.sqrt(r2) / h
+                rx = xs[j] - xi
+                ry = ys[j] - yi
+                w = max(1.0 - math.sqrt(rx * rx + ry * ry) * inv_h, 0.0)
                 w *= w
-                sx += w * (velocity[j, 0] - velocity[i, 0])
-                sy += w * (velocity[j, 1] - velocity[i, 1])
+                sx += w * (vxs[j] - vx)
+                sy += w * (vys[j] - vy)
                 total += w
         if total > 0.0:
-            new_velocity[i, 0] = velocity[i, 0] + strength * sx / total
-            new_velocity[i, 1] = velocity[i, 1] + strength * sy / total
+            new_velocity[i, 0] = vx + strength * sx / total
+            new_velocity[i, 1] = vy + strength * sy / total
         else:
-            new_velocity[i, 0] = velocity[i, 0]
-            new_velocity[i, 1] = velocity[i, 1]
+            new_velocity[i, 0] = vx
+            new_velocity[i, 1] = vy
 
 
 @nb.njit(cache=True)

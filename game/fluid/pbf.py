@@ -38,15 +38,15 @@ import numba as nb
 import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
-from game.fluid.clavet import FAST, apply_displacement, pair_viscosity, split_columns
+from game.fluid.clavet import apply_displacement, pair_viscosity, split_columns, xsph_velocities
 from game.fluid.kernels import (
     COINCIDENT,
     CORRECTION_SPEED,
+    FAST,
     capped_move,
     density_errors,
     pair_direction,
     row_range,
-    xsph_smoothing,
 )
 from game.threads import split
 
@@ -432,5 +432,5 @@ class PBFSolver:
             pair_viscosity(particles, nb_, self, dt, awake)
             particles.velocity[:n] = self.new_velocity[:n]
         if self.xsph > 0.0:
-            split(xsph_smoothing, n, particles.position, particles.velocity, *cells, self.xsph, self.new_velocity)
+            xsph_velocities(particles, nb_, self)
             particles.velocity[:n] = self.new_velocity[:n]
