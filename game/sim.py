@@ -579,7 +579,6 @@ class Simulation:
         n = p.count
         if n == 0 or (self.sleep is not None and self.sleep.awake_count == 0):
             return  # all the water sleeps: nothing would move
-        c = self.colliders
         previous, current = self.body_previous, self.body_current
         predict(p.position, p.previous, p.velocity, n, self.gravity[0], self.gravity[1], dt, p.awake)
         # a particle the prediction made non-finite or flung out of the far box goes before the grid
@@ -591,14 +590,8 @@ class Simulation:
             if n == 0:
                 return
         self.grid.sort(p)
-        contacts = self.contacts
-        split(
-            find_contacts, n, p.position, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
-            c.vertex_count, c.outer, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
-            1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
-            contacts.count, contacts.distance, contacts.normal, contacts.owner, contacts.point,
-        )
-        self.fluid.relax(p, self.grid, contacts, dt, p.awake, p.active)
+        self._contacts(n, current)
+        self.fluid.relax(p, self.grid, self.contacts, dt, p.awake, p.active)
         self.peak_density_error = max(self.peak_density_error, self.fluid.max_density_error)
         # one the relaxation made non-finite stays in place, at rest, until the end of the substep
         # (the grid and the contacts are indexed by slot), and is removed then
@@ -608,13 +601,29 @@ class Simulation:
         update_velocity(p.position, p.previous, p.velocity, n, dt)
         self.fluid.viscosity(p, self.grid, dt, p.awake)
         if self.has_bodies:
-            body_impulses(
-                n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, contacts.point, c.body,
-                self.hit_body, self.hit_move, p.position, current, self.impulse, keep,
-            )
+            self._couple(n, dt, current, keep)
         # a particle that became non-finite is removed before it can poison the grid
         if self._screen(keep, n) + doomed:
             p.keep(keep)
+
+    def _contacts(self, n: int, current: np.ndarray) -> None:
+        """Every particle's nearest surfaces within the kernel radius (step 5)."""
+        c = self.colliders
+        contacts = self.contacts
+        split(
+            find_contacts, n, self.particles.position, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices,
+            c.vertex_start, c.vertex_count, c.outer, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0],
+            c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
+            contacts.count, contacts.distance, contacts.normal, contacts.owner, contacts.point,
+        )
+
+    def _couple(self, n: int, dt: float, current: np.ndarray, keep: np.ndarray) -> None:
+        """What the fluid gave each moving body this substep, summed into ``impulse`` (step 9)."""
+        contacts = self.contacts
+        body_impulses(
+            n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, contacts.point,
+            self.colliders.body, self.hit_body, self.hit_move, self.particles.position, current, self.impulse, keep,
+        )
 
     def _screen(self, keep: np.ndarray, n: int) -> int:
         """Run ``screen`` over the first ``n`` particles and count what it found; returns how many."""
@@ -864,8 +873,8 @@ def warm_up(solvers=None, notice=None) -> int:
     try:
         helper = _start_helper(solvers) if threads() > 1 and _cache_is_cold() else None
         if helper is not None:
-            # two processes share the first compile: the helper the swept clamp (a third of the
-            # work), which it leaves in the cache for this one to load, this one all the rest
+            # two processes share the first compile: the helper the swept clamp and the coupling
+            # (half the work), which it leaves in the cache for this one to load, this one the rest
             _compile(solvers, "rest")
             helped = _helper_result(helper)
         _compile(solvers)
@@ -897,7 +906,7 @@ print(json.dumps({{"compiled": _compiled_count()}}))
 
 
 def _start_helper(solvers):
-    """A second process compiling the swept clamp's kernels into numba's cache."""
+    """A second process compiling the swept clamp's and the coupling's kernels into numba's cache."""
     import os
     import subprocess
     import sys
@@ -928,9 +937,9 @@ def _compiled_count() -> int:
 
 
 def _compile(solvers, part: str = "all") -> None:
-    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, only the swept clamp's
-    (``sweep``: the scene is built and its particles swept once), or the ``rest`` (the steps
-    with the sweep left out)."""
+    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, only the swept clamp's and
+    the coupling's (``sweep``: the scene is built, its particles swept and coupled once), or the
+    ``rest`` (the steps with those two left out)."""
     from game.level import parse_level
 
     level = parse_level({
@@ -957,8 +966,9 @@ def _compile(solvers, part: str = "all") -> None:
             p = sim.particles
             sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                        sim.hit_move)
+            sim._couple(p.count, sim.dt, sim.body_current, sim.keep)
             continue
         if part == "rest":
-            sim._sweep = lambda *args: None
+            sim._sweep = sim._couple = lambda *args: None
         sim.run(2 * sim.dt)
         sim.summary()
