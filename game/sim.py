@@ -911,6 +911,8 @@ def _start_helper(solvers):
     import subprocess
     import sys
 
+    if getattr(sys, "frozen", False):
+        return None  # a bundled game: its executable is the game, not a Python to run code with
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
     try:
