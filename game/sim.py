@@ -41,7 +41,7 @@ from game.fluid.presets import parameter_table, resolve_params
 from game.fluid.sleep import Sleep
 from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
 from game.physics.colliders import ColliderSet
-from game.physics.sweep import deepest_overlap, find_contacts, sweep_particles, transforms_array
+from game.physics.sweep import body_reach, deepest_overlap, find_contacts, sweep_particles, transforms_array
 from game.physics.world import WALL_THICKNESS, World
 from game.threads import split, threads
 from game.threads import start as start_threads
@@ -308,6 +308,7 @@ class Simulation:
         self.particles = Particles(max(expected, 64))
         self.contacts = Contacts(self.particles.capacity)
         self._work(self.particles.capacity)
+        self._reach: list[float] = []
         self.body_previous = transforms_array([b.body for b in self.world.bodies])
         self.body_current = self.body_previous.copy()
         self.impulse = np.zeros((max(len(self.world.bodies), 1), 8))  # see body_impulses
@@ -503,11 +504,14 @@ class Simulation:
         """
         world = self.world
         self._apply_body_impulses()
-        self.body_previous = transforms_array([b.body for b in world.bodies])
+        bodies = [b.body for b in world.bodies]
+        if len(self._reach) != len(bodies):
+            self._reach = [body_reach(b) for b in bodies]  # shapes are fixed: once per body
+        self.body_previous = transforms_array(bodies, self._reach)
         world.drive_kinematic(t, dt)
         world.space.step(dt)
         self._guard_bodies()
-        self.body_current = transforms_array([b.body for b in world.bodies])
+        self.body_current = transforms_array(bodies, self._reach)
 
     def _guard_bodies(self) -> None:
         """Take out of the world every body whose state is no longer finite or that has left the

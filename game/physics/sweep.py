@@ -719,19 +719,22 @@ def find_contacts(start, stop, position, reach, kind, radius, a, b, vertices, ve
         contact_count[i] = n
 
 
-def transforms_array(bodies) -> np.ndarray:
+def transforms_array(bodies, reach=None) -> np.ndarray:
     """(B, 4) array of (x, y, angle, reach) of pymunk bodies, for the kernels above.
 
     ``reach`` is the distance from the body's origin to the farthest point of its shapes: a
     particle farther than that (plus its own radius) from the body cannot touch it, which lets
-    every kernel skip the bodies far from a particle at the cost of one distance.
+    every kernel skip the bodies far from a particle at the cost of one distance. It depends on
+    the shapes alone: a caller that steps the same bodies passes it (:func:`body_reach` of each)
+    rather than have it measured again from the shapes' vertices at every substep.
     """
     out = np.zeros((max(len(bodies), 1), 4))
     for q, body_ in enumerate(bodies):
-        out[q, 0] = body_.position.x
-        out[q, 1] = body_.position.y
+        position = body_.position
+        out[q, 0] = position.x
+        out[q, 1] = position.y
         out[q, 2] = body_.angle
-        out[q, 3] = body_reach(body_)
+        out[q, 3] = body_reach(body_) if reach is None else reach[q]
     return out
 
 
