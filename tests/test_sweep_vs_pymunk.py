@@ -80,3 +80,40 @@ def test_numba_sweep_hits_where_pymunk_does():
                 assert min(sh.point_query(tuple(p)).distance for sh, _, _ in shapes) > grow - 1e-9
     assert checked > 4000 and hits > 1000
     assert disagreements < 0.02 * checked
+
+
+def test_a_move_the_sweep_skips_is_one_its_searches_find_nothing_for():
+    """``nothing_near`` repeats the first pass's cell range and body margins: wherever it lets a
+    move skip the clamp, the first pass and the push-out find no collider either."""
+    from game.level import load_level
+    from game.physics.sweep import deepest_overlap, nothing_near
+    from game.sim import Simulation
+
+    sim = Simulation(load_level("levels/04-crate.json"))
+    crate = sim.world.bodies[0].body
+    sim.grab((crate.position.x, crate.position.y))
+    for k in range(30):  # drag the crate fast through the water: its previous and current poses differ
+        sim.move((crate.position.x + 0.03, crate.position.y - 0.005 * (k % 3)))
+        sim.step()
+    c = sim.colliders
+    prev, cur = sim.body_previous, sim.body_current
+    rng = np.random.default_rng(11)
+    width, height = sim.level.world.size
+    skipped = searched = 0
+    for _ in range(4000):
+        sx, sy = rng.uniform(-0.05, width + 0.05), rng.uniform(-0.05, height + 0.05)
+        ex, ey = sx + rng.uniform(-0.06, 0.06), sy + rng.uniform(-0.06, 0.06)
+        grid = (c.cell_start, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny)
+        if not nothing_near(sx, sy, ex, ey, sim.particle_radius, c.body, *grid, c.moving, prev, cur):
+            searched += 1
+            continue
+        skipped += 1
+        shapes = (c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer)
+        t, *_, k = earliest_hit(sx, sy, ex, ey, True, sim.particle_radius, *shapes, c.body, c.cell_start,
+                                c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving,
+                                prev, cur)
+        assert k < 0 and t == NO_HIT, (sx, sy, ex, ey)
+        d, _, _, k = deepest_overlap(ex, ey, sim.particle_radius, *shapes, c.body, c.cell_start, c.cell_shapes,
+                                     c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, cur)
+        assert k < 0, (ex, ey, d)
+    assert skipped > 500 and searched > 500  # both kinds of move were tried

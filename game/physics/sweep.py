@@ -325,6 +325,8 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
     Returns (t, contact_x, contact_y, normal_x, normal_y, shape) in world coordinates; t is
     NO_HIT when nothing is hit. On the first pass moving shapes are swept from their previous
     to their current transform; later passes start at the end of the step (current only).
+    :func:`nothing_near` repeats this pass's cell range and body margins to skip a move none of
+    them can touch: a change to one belongs in the other (shared helpers cost seconds of compile).
     """
     best_t = NO_HIT
     best_cx = ex
