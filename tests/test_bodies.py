@@ -137,3 +137,73 @@ def test_a_jet_on_a_free_body_conserves_momentum():
     total = fluid + solid
     assert solid[0] > 0.1 * emitted[0]  # the jet really pushed the body
     assert np.linalg.norm(total - emitted) < 0.03 * np.linalg.norm(emitted), (total, emitted, solid)
+
+
+def drag_toward(sim, body, target, speed, seconds):
+    """Move the grip toward ``target`` at ``speed`` m/s from where the body is, step by step;
+    the held body's angular velocity after every step."""
+    spins = []
+    for _ in range(int(round(seconds / sim.dt))):
+        x, y = body.position
+        dx, dy = target[0] - x, target[1] - y
+        d = math.hypot(dx, dy)
+        reach = min(d, speed * sim.dt)
+        sim.move((x + dx / d * reach, y + dy / d * reach) if d > 1e-9 else target)
+        sim.step()
+        spins.append(body.angular_velocity)
+    return spins
+
+
+@pytest.mark.parametrize("target", [(1.5, 0.1), (1.45, 0.25)])
+def test_a_held_crate_pressed_into_a_wall_s_foot_does_not_shake(target):
+    """The crate of 04-crate stood on end against the sill, grabbed at its centre and dragged
+    into the corner of the sill and the floor (the pointer inside the sill) through the water
+    squeezed there: it may tip over, but must not rattle (its spin reversing from step to step
+    at tens of rad/s flung the squeezed water out at over 50 m/s)."""
+    from game.level import load_level
+
+    sim = Simulation(load_level("levels/04-crate.json"))
+    body = sim.world.by_id["crate"].body
+    body.angle = 1.47
+    body.position = (1.352, 0.27)
+    sim.run(10 * sim.dt)
+    sim.grab((body.position.x, body.position.y))
+    spins = drag_toward(sim, body, target, 2.0, 2.0)
+    reversals = sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and max(abs(a), abs(b)) > 2.0)
+    assert reversals == 0 and max(abs(w) for w in spins) < 12.0, (reversals, max(abs(w) for w in spins))
+    s = sim.summary()
+    assert s["escaped"] == 0 and s["nan"] == 0
+
+
+def floating_crate():
+    """A crate in an empty world without gravity."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [4.0, 2.0], "gravity": [0.0, 0.0]},
+        "colliders": [{"kind": "box", "center": [1.0, 1.0], "size": [0.4, 0.2], "body": "dynamic",
+                       "density": 500.0, "id": "crate"}],
+    }, "grip")
+    sim = Simulation(level)
+    return sim, sim.world.bodies[0].body
+
+
+def test_the_grip_follows_a_moving_pointer_without_lag_and_never_teleports():
+    """Held by a corner and dragged at 2 m/s, the held point keeps within a centimetre of the
+    pointer once it has caught up; a pointer thrown 1 m away moves the body only as far as the
+    grip's bounded force can in one step."""
+    sim, body = floating_crate()
+    sim.grab((1.19, 1.09))
+    sim.step()
+    for k in range(1, 61):
+        sim.move((1.19 + 2.0 * sim.dt * k, 1.09))
+        sim.step()
+        held = body.local_to_world(sim.world.grip.anchor_b)
+        if k > 30:
+            assert math.hypot(held.x - (1.19 + 2.0 * sim.dt * k), held.y - 1.09) < 0.01, (k, held)
+    sim, body = floating_crate()
+    sim.grab((1.0, 1.0))
+    sim.step()
+    sim.move((2.0, 1.0))
+    sim.step()
+    # 500 N per kg at most: half of a t^2 over 1/120 s is 1.7 cm
+    assert 0.005 < body.position.x - 1.0 < 0.018, body.position

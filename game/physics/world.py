@@ -20,9 +20,45 @@ import pymunk.autogeometry
 from game.level import Collider, Level
 
 # collision categories: the mouse grip must not collide with anything
-GRIP_FORCE_PER_KG = 2000.0  # N per kg of the held body: drags firmly, never teleports
+# The grip is a damped spring from the pointer to the point it took hold of (a soft mouse joint):
+# stiff enough to drag a body through water at once, soft enough that a pointer pressed into a wall
+# pushes the body into it with a bounded force instead of a rigid constraint fighting the contacts.
+GRIP_FREQUENCY = 10.0  # Hz: the spring's natural frequency for the held body's own mass
+GRIP_DAMPING = 1.0  # damping ratio, on the velocity relative to the pointer's (critical: no lag, no ring)
+GRIP_FORCE_PER_KG = 500.0  # N per kg of the held body at most (50 g): drags firmly, never teleports
 WALL_THICKNESS = 1.0  # m, the closed world's walls lie outside the world rectangle
 COLLISION_SLOP = 0.001  # m of overlap pymunk lets resting bodies keep
+
+
+@dataclass
+class Grip:
+    """The pointer's hold on a dynamic body: where on the body (``anchor_b``, in its frame)."""
+
+    body: pymunk.Body
+    anchor_b: tuple[float, float]
+
+    def force(self, target: pymunk.Vec2d, target_velocity: pymunk.Vec2d) -> tuple[float, float, pymunk.Vec2d]:
+        """The spring's force on the held point, and that point in the world.
+
+        ``m (w^2 e + 2 z w (u - v))`` with ``e`` the pointer's offset from the point, ``u`` its
+        velocity and ``v`` the point's, at most ``GRIP_FORCE_PER_KG`` per kg. It is applied
+        explicitly once per substep: the point's effective mass is at least a quarter of the
+        body's (a box held by a corner), so its stiffest mode is ``2 w``, which at the substeps'
+        1/480 s and less stays far inside the explicit limit (2 w dt = 0.26, damping 1.05 < 2).
+        """
+        body = self.body
+        point = body.local_to_world(self.anchor_b)
+        velocity = body.velocity_at_world_point(point)
+        w = 2.0 * math.pi * GRIP_FREQUENCY
+        k = body.mass * w * w
+        c = body.mass * 2.0 * GRIP_DAMPING * w
+        fx = k * (target.x - point.x) + c * (target_velocity.x - velocity.x)
+        fy = k * (target.y - point.y) + c * (target_velocity.y - velocity.y)
+        limit = GRIP_FORCE_PER_KG * body.mass
+        size = math.hypot(fx, fy)
+        if size > limit:
+            fx, fy = fx * limit / size, fy * limit / size
+        return fx, fy, point
 
 
 @dataclass
@@ -132,7 +168,7 @@ class World:
         self.by_id = {b.id: b for b in self.bodies}
         self.mouse = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.space.add(self.mouse)  # in the space, so its velocity carries it through the substeps
-        self.grip: pymunk.PivotJoint | None = None
+        self.grip: Grip | None = None
         self.held: Body | None = None
         self.grip_target: tuple[float, float] | None = None
         self.time = 0.0
@@ -222,11 +258,8 @@ class World:
         self.mouse.position = tuple(point)
         self.mouse.velocity = (0.0, 0.0)
         self.grip_target = None
-        joint = pymunk.PivotJoint(self.mouse, body, (0.0, 0.0), body.world_to_local(tuple(point)))
-        joint.max_force = GRIP_FORCE_PER_KG * body.mass
-        joint.error_bias = (1.0 - 0.15) ** 60.0
-        self.space.add(joint)
-        self.grip = joint
+        local = body.world_to_local(tuple(point))
+        self.grip = Grip(body, (float(local.x), float(local.y)))
         self.held = entry
         return True
 
@@ -238,6 +271,14 @@ class World:
         self.grip_target = (float(point[0]), float(point[1]))
         self.mouse.velocity = ((point[0] - old.x) / dt, (point[1] - old.y) / dt)
 
+    def pull_grip(self) -> None:
+        """Before a substep's ``space.step``: the grip's spring force on the held body (pymunk
+        clears a body's forces after every step, so this is set anew each substep)."""
+        if self.grip is None or self.grip.body.space is None:
+            return
+        fx, fy, point = self.grip.force(self.mouse.position, self.mouse.velocity)
+        self.grip.body.apply_force_at_world_point((fx, fy), point)
+
     def settle_grip(self) -> None:
         """End of a step: the grip stands at its target until the next move."""
         if self.grip is None:
@@ -248,8 +289,6 @@ class World:
         self.mouse.velocity = (0.0, 0.0)
 
     def release(self) -> None:
-        if self.grip is not None:
-            self.space.remove(self.grip)
         self.grip = None
         self.held = None
         self.grip_target = None
