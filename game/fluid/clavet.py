@@ -47,6 +47,7 @@ from game.fluid.kernels import (
     COINCIDENT,
     CORRECTION_SPEED,
     FAST,
+    INDEX,
     capped_move,
     density_errors,
     pair_direction,
@@ -93,7 +94,7 @@ def compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, ke
     compiles to vector instructions (twice as fast as the loop that skips candidates)."""
     h = kernel_radius
     inv_h = 1.0 / h
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         if not active[i]:
             density[i] = rest_density
             pressure_step[i] = 0.0
@@ -184,7 +185,7 @@ def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny,
     inv_h = 1.0 / h
     close2 = COINCIDENT * COINCIDENT
     half_dt2 = 0.5 * dt * dt
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         dx = 0.0
         dy_ = 0.0
         if awake[i]:
@@ -256,7 +257,7 @@ def viscosity_impulses(start, stop, xs, ys, vxs, vys, particle_cell, cell_start,
     direction and gives nothing."""
     h = kernel_radius
     inv_h = 1.0 / h
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         vx = vxs[i]
         vy = vys[i]
         ax = 0.0

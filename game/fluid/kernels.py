@@ -19,6 +19,11 @@ CORRECTION_SPEED = 20.0
 # instructions) but keep IEEE semantics for NaN, infinities and signed zeros. Each particle sums
 # only its own pairs, in the grid's order, so the result does not depend on the thread count.
 FAST = {"reassoc", "contract", "arcp"}
+# The neighbour loops index particles with unsigned integers: numba wraps a negative index around
+# (a compare and an add on every load), which an unsigned one cannot be; the density pass ran 30 %
+# faster for it (1.38 -> 0.96 ms at 10k on one thread), with the same bits. Only for indexing and
+# comparing with each other: arithmetic mixing it with signed integers gives floats.
+INDEX = nb.uintp
 
 
 @nb.njit(cache=True)
@@ -31,15 +36,18 @@ def assign_cells(cell_start, ncells, particle_cell):
 
 @nb.njit(cache=True, inline="always")
 def row_range(cell_start, nx, ny, cell, dy):
-    """Slot range [lo, hi) of the three cells left, at and right of ``cell``, shifted by ``dy`` rows."""
+    """Slot range [lo, hi) of the three cells left, at and right of ``cell``, shifted by ``dy`` rows.
+
+    The bounds are unsigned (as the neighbour loops' particle index, see :data:`INDEX`), so a
+    loop over them indexes arrays without the check for a negative index."""
     cy = cell // nx + dy
     if cy < 0 or cy >= ny:
-        return 0, 0
+        return INDEX(0), INDEX(0)
     cx = cell % nx
     left = cx - 1 if cx > 0 else 0
     right = cx + 1 if cx < nx - 1 else nx - 1
     row = cy * nx
-    return cell_start[row + left], cell_start[row + right + 1]
+    return INDEX(cell_start[row + left]), INDEX(cell_start[row + right + 1])
 
 
 @nb.njit(cache=True, inline="always")
@@ -103,7 +111,7 @@ def xsph_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx,
     weight of one, which is taken off."""
     h = kernel_radius
     inv_h = 1.0 / h
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         xi = xs[i]
         yi = ys[i]
         vx = vxs[i]

@@ -43,6 +43,7 @@ from game.fluid.kernels import (
     COINCIDENT,
     CORRECTION_SPEED,
     FAST,
+    INDEX,
     capped_move,
     density_errors,
     pair_direction,
@@ -69,7 +70,7 @@ def constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kern
     h = kernel_radius
     inv_h = 1.0 / h
     inv_rest = 1.0 / rest_density
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         if not active[i]:  # asleep, far from awake water: no neighbour needs its density
             density[i] = rest_density
             step[i] = 0.0
@@ -169,7 +170,7 @@ def displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, n
     h = kernel_radius
     inv_h = 1.0 / h
     close2 = COINCIDENT * COINCIDENT
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         dx = 0.0
         dy_ = 0.0
         li = step[i]
@@ -217,7 +218,7 @@ def vorticity_field(start, stop, position, velocity, particle_cell, cell_start, 
     """2-D vorticity (the z component of curl v) of every particle, SPH estimate (eq. 15)."""
     h = kernel_radius
     h2 = h * h
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         xi = position[i, 0]
         yi = position[i, 1]
         curl = 0.0
@@ -253,7 +254,7 @@ def vorticity_confinement(start, stop, position, velocity, particle_cell, cell_s
     """
     h = kernel_radius
     h2 = h * h
-    for i in range(start, stop):
+    for i in range(INDEX(start), INDEX(stop)):
         new_velocity[i, 0] = velocity[i, 0]
         new_velocity[i, 1] = velocity[i, 1]
         if not awake[i]:
