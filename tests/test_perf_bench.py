@@ -31,10 +31,13 @@ def test_phases_add_up_and_a_level_without_bodies_does_no_coupling_work():
 
 
 def test_bench_perf_writes_its_report(tmp_path):
-    out = run(quick=True, out=str(tmp_path), counts=(400, 800), frames=1, memory_counts=(400,), pool=300)
+    out = run(quick=True, out=str(tmp_path), counts=(400, 800), frames=1, memory_counts=(400,), pool=300, rounds=3)
     folder = tmp_path / "perf"
     data = json.loads((folder / "results.json").read_text())
     assert len(data["scaling"]) == 2 and data["scaling"][0]["particles"] < data["scaling"][1]["particles"]
+    # each count's row is its median round
+    for row in data["scaling"]:
+        assert sorted(row["rounds_ms_per_frame"])[1] == row["ms_per_frame"]
     # a fresh cache compiles the kernels, a filled one serves them
     assert data["startup"]["cold_compiled"] > 0 and data["startup"]["warm_compiled"] == 0
     assert data["memory"][0]["particles"] > 0

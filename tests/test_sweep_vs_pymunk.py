@@ -83,8 +83,8 @@ def test_numba_sweep_hits_where_pymunk_does():
 
 
 def test_a_move_the_sweep_skips_is_one_its_searches_find_nothing_for():
-    """``nothing_near`` repeats the first pass's cell range and body margins: wherever it lets a
-    move skip the clamp, the first pass and the push-out find no collider either."""
+    """``nothing_near`` repeats the first pass's cell range, box tests and body margins: wherever
+    it lets a move skip the clamp, the first pass and the push-out find no collider either."""
     from game.level import load_level
     from game.physics.sweep import deepest_overlap, nothing_near
     from game.sim import Simulation
@@ -99,15 +99,19 @@ def test_a_move_the_sweep_skips_is_one_its_searches_find_nothing_for():
     prev, cur = sim.body_previous, sim.body_current
     rng = np.random.default_rng(11)
     width, height = sim.level.world.size
-    skipped = searched = 0
+    skipped = searched = banded = 0
     for _ in range(4000):
         sx, sy = rng.uniform(-0.05, width + 0.05), rng.uniform(-0.05, height + 0.05)
         ex, ey = sx + rng.uniform(-0.06, 0.06), sy + rng.uniform(-0.06, 0.06)
-        grid = (c.cell_start, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny)
-        if not nothing_near(sx, sy, ex, ey, sim.particle_radius, c.body, *grid, c.moving, prev, cur):
+        grid = (c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny)
+        if not nothing_near(sx, sy, ex, ey, sim.particle_radius, c.kind, c.radius, c.a, c.b, c.body, *grid,
+                            c.moving, prev, cur):
             searched += 1
             continue
         skipped += 1
+        cx = int(np.clip(np.floor((ex - c.origin[0]) / c.cell_size), 0, c.nx - 1))
+        cy = int(np.clip(np.floor((ey - c.origin[1]) / c.cell_size), 0, c.ny - 1))
+        banded += int(c.cell_start[cy * c.nx + cx + 1] > c.cell_start[cy * c.nx + cx])
         shapes = (c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer)
         t, *_, k = earliest_hit(sx, sy, ex, ey, True, sim.particle_radius, *shapes, c.body, c.cell_start,
                                 c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving,
@@ -117,3 +121,5 @@ def test_a_move_the_sweep_skips_is_one_its_searches_find_nothing_for():
                                      c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, cur)
         assert k < 0, (ex, ey, d)
     assert skipped > 500 and searched > 500  # both kinds of move were tried
+    # and moves that skip in cells the raster lists a shape for (near it, but not within reach)
+    assert banded > 100, banded

@@ -255,22 +255,42 @@ def startup(level_path: str) -> dict:
             "warm_compiled": warm["compiled"]}
 
 
+def scaling_rows(counts, frames: int, rounds: int, progress) -> list[dict]:
+    """The dam break at every count, timed in ``rounds`` rounds over all the counts (so a change in
+    the machine's load falls on every count alike); each count's row is its median round, with
+    every round's ms per frame beside it. An untimed frame of the smallest scene first loads
+    whatever the warm-up did not (the bodies' kernels), which would otherwise be charged to the
+    first row."""
+    time_frames(dam_break(min(counts)), 1, name="load")
+    runs: dict[int, list[dict]] = {n: [] for n in counts}
+    for k in range(rounds):
+        for n in counts:
+            r = time_frames(dam_break(n), frames, name=f"dam-{n}")
+            runs[n].append(r)
+            progress.step(f"{r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame"
+                          + (f" (round {k + 1} of {rounds})" if rounds > 1 else ""))
+    scaling = []
+    for n in counts:
+        ordered = sorted(runs[n], key=lambda r: r["ms_per_frame"])
+        median = ordered[(len(ordered) - 1) // 2]
+        scaling.append({"scene": "dam break, 3 bodies", **median,
+                        "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs[n]]})
+    return scaling
+
+
 def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None,
-        pool=None) -> dict:
+        pool=None, rounds=None) -> dict:
     folder = suite_folder(out, "perf")
     counts = counts or ((5_000, 10_000, 20_000, 40_000) if quick else (5_000, 10_000, 20_000, 40_000, 100_000))
     frames = frames or (4 if quick else 12)
+    rounds = rounds or (1 if quick else 3)
     memory_counts = memory_counts or (10_000, 100_000)
-    plan = len(counts) + 5 + len(memory_counts) + 1
+    plan = len(counts) * rounds + 5 + len(memory_counts) + 1
     progress = Progress(plan, "perf")
     from game.sim import warm_up
 
     warm_up()
-    scaling = []
-    for n in counts:
-        r = time_frames(dam_break(n), frames, name=f"dam-{n}")
-        scaling.append({"scene": "dam break, 3 bodies", **r})
-        progress.step(f"{r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame")
+    scaling = scaling_rows(counts, frames, rounds, progress)
     skips = {}
     n = counts[min(1, len(counts) - 1)]
     skips["bodies"] = time_frames(dam_break(n, bodies=3), frames, name="with-bodies")
@@ -317,6 +337,11 @@ def write_report(folder: str, data: dict) -> None:
              f"{data['machine']['cpus']} CPUs, {data['machine']['kernel_threads']} kernel threads. "
              "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame.", "",
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
+    rounds = len(scaling[0].get("rounds_ms_per_frame", [])) if scaling else 0
+    if rounds > 1:
+        lines += [f"Each row is the median of {rounds} rounds over all the counts; every round's ms per frame: "
+                  + "; ".join(f"{r['particles']}: " + ", ".join(f"{v:.1f}" for v in r["rounds_ms_per_frame"])
+                              for r in scaling) + ".", ""]
     s = data["skips"]
     skip_rows = [
         {"what": "a level without bodies: coupling work", "with": s["bodies"]["phases_ms_per_frame"]["coupling"]
