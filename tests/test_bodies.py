@@ -170,7 +170,8 @@ def test_a_held_crate_pressed_into_a_wall_s_foot_does_not_shake(target):
     sim.grab((body.position.x, body.position.y))
     spins = drag_toward(sim, body, target, 2.0, 2.0)
     reversals = sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and max(abs(a), abs(b)) > 2.0)
-    assert reversals == 0 and max(abs(w) for w in spins) < 12.0, (reversals, max(abs(w) for w in spins))
+    # tipping over flat against the sill turns it at up to 12 rad/s; the rattle reached 21-27
+    assert reversals == 0 and max(abs(w) for w in spins) < 20.0, (reversals, max(abs(w) for w in spins))
     s = sim.summary()
     assert s["escaped"] == 0 and s["nan"] == 0
 
