@@ -34,7 +34,9 @@ def test_bench_perf_writes_its_report(tmp_path):
     out = run(quick=True, out=str(tmp_path), counts=(400, 800), frames=1, memory_counts=(400,), pool=300, rounds=3)
     folder = tmp_path / "perf"
     data = json.loads((folder / "results.json").read_text())
-    assert len(data["scaling"]) == 2 and data["scaling"][0]["particles"] < data["scaling"][1]["particles"]
+    # both solvers at both counts
+    assert [(r["solver"], r["particles"] > 600) for r in data["scaling"]] == [
+        ("clavet", False), ("clavet", True), ("pbf", False), ("pbf", True)]
     # each count's row is its median round
     for row in data["scaling"]:
         assert sorted(row["rounds_ms_per_frame"])[1] == row["ms_per_frame"]
@@ -48,7 +50,7 @@ def test_bench_perf_writes_its_report(tmp_path):
     assert sleeping["calm"]["asleep_share"] == 1.0 and sleeping["sloshing"]["asleep_share"] < 1.0
     for name in ("ms-per-frame.png", "us-per-particle-step.png", "phases.png"):
         assert (folder / name).stat().st_size > 1000
-    assert out["summary"]["scaling_ratio"] > 0
+    assert out["summary"]["clavet"]["scaling_ratio"] > 0 and out["summary"]["pbf"]["scaling_ratio"] > 0
 
 
 def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monkeypatch):

@@ -36,9 +36,16 @@ PHASES = ("grid", "contacts", "solver", "sweep", "coupling", "bodies", "zones", 
 SPACING = 0.02
 
 
-def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = SPACING) -> dict:
+# the dam break's scaling is timed with both solvers: clavet (the format's default and the honey
+# level's) and pbf (the water levels')
+TIMED_SOLVERS = ("clavet", "pbf")
+
+
+def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = SPACING,
+              solver: str | None = None) -> dict:
     """A column a x 2a of about ``count`` particles at the left of a tank 4a x 2.5a, with
-    ``bodies`` floating boxes (density 500) and ``obstacles`` small static circles on the floor."""
+    ``bodies`` floating boxes (density 500) and ``obstacles`` small static circles on the floor;
+    ``solver`` as a level names it (None: the level format's default, clavet)."""
     a = spacing * math.sqrt(count / 2.0)
     cols = max(int(round(a / spacing)), 1)
     a = cols * spacing
@@ -51,10 +58,13 @@ def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = 
     for k in range(obstacles):
         x = a * 1.2 + (width - a * 1.3) * (k + 0.5) / max(obstacles, 1)
         colliders.append({"kind": "circle", "center": [x, 0.03 * a + 0.02], "radius": 0.012})
+    fluid = {"preset": "water", "spacing": spacing}
+    if solver is not None:
+        fluid["solver"] = solver
     return {
         "format": "splashbox.level/1",
         "world": {"size": [width, height], "bounds": "closed"},
-        "fluid": {"preset": "water", "spacing": spacing},
+        "fluid": fluid,
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [a, 2.0 * a]}],
         "colliders": colliders,
     }
@@ -255,42 +265,44 @@ def startup(level_path: str) -> dict:
             "warm_compiled": warm["compiled"]}
 
 
-def scaling_rows(counts, frames: int, rounds: int, progress) -> list[dict]:
-    """The dam break at every count, timed in ``rounds`` rounds over all the counts (so a change in
-    the machine's load falls on every count alike); each count's row is its median round, with
-    every round's ms per frame beside it. An untimed frame of the smallest scene first loads
-    whatever the warm-up did not (the bodies' kernels), which would otherwise be charged to the
-    first row."""
-    time_frames(dam_break(min(counts)), 1, name="load")
-    runs: dict[int, list[dict]] = {n: [] for n in counts}
+def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVERS) -> list[dict]:
+    """The dam break at every count with every solver, timed in ``rounds`` rounds over all of
+    them (so a change in the machine's load falls on every row alike); each row is its median
+    round, with every round's ms per frame beside it. An untimed frame of the smallest scene with
+    each solver first loads whatever the warm-up did not (the bodies' kernels, the other solver),
+    which would otherwise be charged to the first row."""
+    for solver in solvers:
+        time_frames(dam_break(min(counts), solver=solver), 1, name="load")
+    plan = [(solver, n) for solver in solvers for n in counts]
+    runs: dict[tuple[str, int], list[dict]] = {key: [] for key in plan}
     for k in range(rounds):
-        for n in counts:
-            r = time_frames(dam_break(n), frames, name=f"dam-{n}")
-            runs[n].append(r)
-            progress.step(f"{r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame"
+        for solver, n in plan:
+            r = time_frames(dam_break(n, solver=solver), frames, name=f"dam-{n}")
+            runs[solver, n].append(r)
+            progress.step(f"{solver}, {r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame"
                           + (f" (round {k + 1} of {rounds})" if rounds > 1 else ""))
     scaling = []
-    for n in counts:
-        ordered = sorted(runs[n], key=lambda r: r["ms_per_frame"])
+    for solver, n in plan:
+        ordered = sorted(runs[solver, n], key=lambda r: r["ms_per_frame"])
         median = ordered[(len(ordered) - 1) // 2]
-        scaling.append({"scene": "dam break, 3 bodies", **median,
-                        "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs[n]]})
+        scaling.append({"scene": "dam break, 3 bodies", "solver": solver, **median,
+                        "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs[solver, n]]})
     return scaling
 
 
 def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None,
-        pool=None, rounds=None) -> dict:
+        pool=None, rounds=None, solvers=TIMED_SOLVERS) -> dict:
     folder = suite_folder(out, "perf")
     counts = counts or ((5_000, 10_000, 20_000, 40_000) if quick else (5_000, 10_000, 20_000, 40_000, 100_000))
     frames = frames or (4 if quick else 12)
     rounds = rounds or (1 if quick else 3)
     memory_counts = memory_counts or (10_000, 100_000)
-    plan = len(counts) * rounds + 5 + len(memory_counts) + 1
+    plan = len(counts) * len(solvers) * rounds + 5 + len(memory_counts) + 1
     progress = Progress(plan, "perf")
     from game.sim import warm_up
 
     warm_up()
-    scaling = scaling_rows(counts, frames, rounds, progress)
+    scaling = scaling_rows(counts, frames, rounds, progress, solvers)
     skips = {}
     n = counts[min(1, len(counts) - 1)]
     skips["bodies"] = time_frames(dam_break(n, bodies=3), frames, name="with-bodies")
@@ -317,20 +329,21 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
             "startup": start}
     write_json(os.path.join(folder, "results.json"), data)
     write_report(folder, data)
-    first, last = scaling[0], scaling[-1]
-    summary = {
-        "ms_per_frame_10k": next((r["ms_per_frame"] for r in scaling if abs(r["particles"] - 10_000) < 500), None),
-        "us_per_particle_step": min(r["us_per_particle_step"] for r in scaling),
-        "scaling_ratio": last["us_per_particle_step"] / first["us_per_particle_step"],
-        "cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"],
-    }
+    summary = {"cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"]}
+    for solver in solvers:
+        rows = [r for r in scaling if r["solver"] == solver]
+        summary[solver] = {
+            "ms_per_frame_10k": next((r["ms_per_frame"] for r in rows if abs(r["particles"] - 10_000) < 500), None),
+            "us_per_particle_step": min(r["us_per_particle_step"] for r in rows),
+            "scaling_ratio": rows[-1]["us_per_particle_step"] / rows[0]["us_per_particle_step"],
+        }
     return {"summary": summary, "exit": 0}
 
 
 def write_report(folder: str, data: dict) -> None:
     scaling = data["scaling"]
     rows = [{**r, **{f"ph_{k}": v for k, v in r["phases_ms_per_frame"].items()}} for r in scaling]
-    cols = [("particles", "particles", "d"), ("ms_per_frame", "ms / frame", ".1f"),
+    cols = [("solver", "solver", ""), ("particles", "particles", "d"), ("ms_per_frame", "ms / frame", ".1f"),
             ("us_per_particle_step", "µs / particle-step", ".2f"), ("density_error", "peak density error", ".3f"),
             ("substeps", "substeps", "d")] + [(f"ph_{k}", k, ".1f") for k in PHASES]
     lines = ["# Performance", "", f"{'Quick' if data['quick'] else 'Full'} run on {data['machine']['platform']}, "
@@ -339,9 +352,9 @@ def write_report(folder: str, data: dict) -> None:
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
     rounds = len(scaling[0].get("rounds_ms_per_frame", [])) if scaling else 0
     if rounds > 1:
-        lines += [f"Each row is the median of {rounds} rounds over all the counts; every round's ms per frame: "
-                  + "; ".join(f"{r['particles']}: " + ", ".join(f"{v:.1f}" for v in r["rounds_ms_per_frame"])
-                              for r in scaling) + ".", ""]
+        lines += [f"Each row is the median of {rounds} rounds over all the rows; every round's ms per frame: "
+                  + "; ".join(f"{r['solver']} {r['particles']}: "
+                              + ", ".join(f"{v:.1f}" for v in r["rounds_ms_per_frame"]) for r in scaling) + ".", ""]
     s = data["skips"]
     skip_rows = [
         {"what": "a level without bodies: coupling work", "with": s["bodies"]["phases_ms_per_frame"]["coupling"]
@@ -375,14 +388,21 @@ def write_report(folder: str, data: dict) -> None:
               f"- warm cache: {st['warm_seconds']:.1f} s ({st['warm_compiled']} compiled)", ""]
     chart = Chart("ms per frame against particles", "particles", "ms per frame (1/60 s simulated)", logx=True,
                   logy=True)
-    chart.line("dam break, 3 bodies", [r["particles"] for r in scaling], [r["ms_per_frame"] for r in scaling])
-    chart.line("real time (16.7 ms)", [scaling[0]["particles"], scaling[-1]["particles"]], [16.7, 16.7])
+    by_solver = {}
+    for r in scaling:
+        by_solver.setdefault(r["solver"], []).append(r)
+    for solver, rows_ in by_solver.items():
+        chart.line(f"{solver}, dam break, 3 bodies", [r["particles"] for r in rows_], [r["ms_per_frame"] for r in rows_])
+    counts = [r["particles"] for r in scaling]
+    chart.line("real time (16.7 ms)", [min(counts), max(counts)], [16.7, 16.7])
     chart.save(os.path.join(folder, "ms-per-frame.png"))
     chart = Chart("cost per particle-step", "particles", "µs per particle-step", logx=True)
-    chart.line("dam break, 3 bodies", [r["particles"] for r in scaling], [r["us_per_particle_step"] for r in scaling])
+    for solver, rows_ in by_solver.items():
+        chart.line(f"{solver}, dam break, 3 bodies", [r["particles"] for r in rows_],
+                   [r["us_per_particle_step"] for r in rows_])
     chart.save(os.path.join(folder, "us-per-particle-step.png"))
     stacked_bars(os.path.join(folder, "phases.png"), "phases of a frame", "ms per frame",
-                 [str(r["particles"]) for r in scaling],
+                 [f"{r['solver']} {r['particles']}" for r in scaling],
                  {k: [r["phases_ms_per_frame"][k] for r in scaling] for k in PHASES})
     lines += ["![ms per frame](ms-per-frame.png)", "", "![cost](us-per-particle-step.png)", "",
               "![phases](phases.png)", ""]
