@@ -214,13 +214,13 @@ def _rss_bytes() -> int:
     return 0
 
 
-def memory_probe(count: int) -> dict:
+def memory_probe(count: int, solver: str | None = None) -> dict:
     """Resident memory a scene of ``count`` particles adds (run in a fresh process by the suite)."""
     from game.level import parse_level
     from game.sim import Simulation, warm_up
 
     warm_up()
-    level = parse_level(dam_break(count, bodies=3), "memory")
+    level = parse_level(dam_break(count, bodies=3, solver=solver), "memory")
     before = _rss_bytes()
     sim = Simulation(level)
     for _ in range(4):
@@ -297,7 +297,7 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     frames = frames or (4 if quick else 12)
     rounds = rounds or (1 if quick else 3)
     memory_counts = memory_counts or (10_000, 100_000)
-    plan = len(counts) * len(solvers) * rounds + 5 + len(memory_counts) + 1
+    plan = len(counts) * len(solvers) * rounds + 5 + len(memory_counts) * len(solvers) + 1
     progress = Progress(plan, "perf")
     from game.sim import warm_up
 
@@ -316,10 +316,12 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     skips["sleeping"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames)
     progress.step("a settled pool asleep against it sloshing")
     memory = []
-    for m in memory_counts:
-        memory.append(_python(f"import json; from game.bench.perf import memory_probe; "
-                              f"print(json.dumps(memory_probe({m})))"))
-        progress.step(f"memory at {m}")
+    for solver in solvers:
+        for m in memory_counts:
+            probe = _python(f"import json; from game.bench.perf import memory_probe; "
+                            f"print(json.dumps(memory_probe({m}, {solver!r})))")
+            memory.append({"solver": solver, **probe})
+            progress.step(f"memory at {m}, {solver}")
     from pathlib import Path
 
     level = str(Path(__file__).resolve().parent.parent.parent / "levels" / "01-vessels.json")
@@ -379,9 +381,10 @@ def write_report(folder: str, data: dict) -> None:
               "the sweep with the walls alone; a pool once it has settled and fallen asleep over the same "
               "pool stirred into a slosh." + (f" The pool fell asleep {sleeping['settled_after_seconds']:.1f} s "
                                               "after it was filled." if sleeping else ""), ""]
-    lines += ["## Memory", "", markdown_table(data["memory"], [("particles", "particles", "d"),
-                                                             ("rss_growth_bytes", "resident growth (bytes)", "d"),
-                                                             ("bytes_per_particle", "bytes / particle", ".0f")])]
+    memory_cols = [("solver", "solver", ""), ("particles", "particles", "d"),
+                   ("rss_growth_bytes", "resident growth (bytes)", "d"),
+                   ("bytes_per_particle", "bytes / particle", ".0f")]
+    lines += ["## Memory", "", markdown_table(data["memory"], memory_cols)]
     st = data["startup"]
     lines += ["## Start-up (fresh process to the first frame of 01-vessels)", "",
               f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled)",
@@ -392,7 +395,8 @@ def write_report(folder: str, data: dict) -> None:
     for r in scaling:
         by_solver.setdefault(r["solver"], []).append(r)
     for solver, rows_ in by_solver.items():
-        chart.line(f"{solver}, dam break, 3 bodies", [r["particles"] for r in rows_], [r["ms_per_frame"] for r in rows_])
+        chart.line(f"{solver}, dam break, 3 bodies", [r["particles"] for r in rows_],
+                   [r["ms_per_frame"] for r in rows_])
     counts = [r["particles"] for r in scaling]
     chart.line("real time (16.7 ms)", [min(counts), max(counts)], [16.7, 16.7])
     chart.save(os.path.join(folder, "ms-per-frame.png"))
