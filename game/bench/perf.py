@@ -290,6 +290,27 @@ def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVE
     return scaling
 
 
+def time_skips(count: int, frames: int, rounds: int, progress) -> dict:
+    """The dam break of ``count`` particles with and without bodies, and with 4 walls against 200
+    static colliders, each scene's median of ``rounds`` rounds over the four (its every round's ms
+    per frame beside it): the ratios compare phases of a few ms, which one disturbed run moves."""
+    scenes = {
+        "bodies": dam_break(count, bodies=3), "no_bodies": dam_break(count, bodies=0),
+        "walls_only": dam_break(count, bodies=0, obstacles=0),
+        "obstacles_200": dam_break(count, bodies=0, obstacles=200),
+    }
+    runs: dict[str, list[dict]] = {key: [] for key in scenes}
+    for _ in range(rounds):
+        for key, level in scenes.items():
+            runs[key].append(time_frames(level, frames, name=key))
+    out = {}
+    for key in scenes:
+        ordered = sorted(runs[key], key=lambda r: r["ms_per_frame"])
+        out[key] = {**ordered[(len(ordered) - 1) // 2], "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs[key]]}
+    progress.step("bodies and static colliders")
+    return out
+
+
 def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None,
         pool=None, rounds=None, solvers=TIMED_SOLVERS) -> dict:
     folder = suite_folder(out, "perf")
@@ -297,22 +318,14 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     frames = frames or (4 if quick else 12)
     rounds = rounds or (1 if quick else 3)
     memory_counts = memory_counts or (10_000, 100_000)
-    plan = len(counts) * len(solvers) * rounds + 5 + len(memory_counts) * len(solvers) + 1
+    plan = len(counts) * len(solvers) * rounds + 2 + len(memory_counts) * len(solvers) + 1
     progress = Progress(plan, "perf")
     from game.sim import warm_up
 
     warm_up()
     scaling = scaling_rows(counts, frames, rounds, progress, solvers)
-    skips = {}
     n = counts[min(1, len(counts) - 1)]
-    skips["bodies"] = time_frames(dam_break(n, bodies=3), frames, name="with-bodies")
-    progress.step("with bodies")
-    skips["no_bodies"] = time_frames(dam_break(n, bodies=0), frames, name="no-bodies")
-    progress.step("without bodies")
-    skips["walls_only"] = time_frames(dam_break(n, bodies=0, obstacles=0), frames, name="walls")
-    progress.step("4 walls")
-    skips["obstacles_200"] = time_frames(dam_break(n, bodies=0, obstacles=200), frames, name="obstacles")
-    progress.step("200 static colliders")
+    skips = time_skips(n, frames, rounds, progress)
     skips["sleeping"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames)
     progress.step("a settled pool asleep against it sloshing")
     memory = []
@@ -373,14 +386,16 @@ def write_report(folder: str, data: dict) -> None:
                           "without": sleeping["sloshing"]["ms_per_frame"]})
     for r in skip_rows:
         r["ratio"] = r["with"] / r["without"] if r["without"] > 0 else math.inf
+    median_note = f" Each scene of the first two rows is its median of {rounds} rounds." if rounds > 1 else ""
+    asleep_note = (f" The pool fell asleep {sleeping['settled_after_seconds']:.1f} s after it was filled."
+                   if sleeping else "")
     lines += ["## Skips", "", markdown_table(skip_rows, [("what", "what", ""), ("with", "ms / frame with", ".2f"),
                                                           ("without", "ms / frame without", ".2f"),
                                                           ("ratio", "ratio", ".2f")]),
               "Each ratio is the first column over the second: coupling and pymunk work with bodies and "
               "without (a level without bodies must do none); the sweep with 200 small static circles over "
               "the sweep with the walls alone; a pool once it has settled and fallen asleep over the same "
-              "pool stirred into a slosh." + (f" The pool fell asleep {sleeping['settled_after_seconds']:.1f} s "
-                                              "after it was filled." if sleeping else ""), ""]
+              "pool stirred into a slosh." + median_note + asleep_note, ""]
     memory_cols = [("solver", "solver", ""), ("particles", "particles", "d"),
                    ("rss_growth_bytes", "resident growth (bytes)", "d"),
                    ("bytes_per_particle", "bytes / particle", ".0f")]
@@ -400,13 +415,13 @@ def write_report(folder: str, data: dict) -> None:
     counts = [r["particles"] for r in scaling]
     chart.line("real time (16.7 ms)", [min(counts), max(counts)], [16.7, 16.7])
     chart.save(os.path.join(folder, "ms-per-frame.png"))
-    chart = Chart("cost per particle-step", "particles", "µs per particle-step", logx=True)
+    chart = Chart("cost per particle-step", "particles", "microseconds per particle-step", logx=True)
     for solver, rows_ in by_solver.items():
         chart.line(f"{solver}, dam break, 3 bodies", [r["particles"] for r in rows_],
                    [r["us_per_particle_step"] for r in rows_])
     chart.save(os.path.join(folder, "us-per-particle-step.png"))
     stacked_bars(os.path.join(folder, "phases.png"), "phases of a frame", "ms per frame",
-                 [f"{r['solver']} {r['particles']}" for r in scaling],
+                 [f"{r['solver']} {r['particles'] / 1000:.0f}k" for r in scaling],
                  {k: [r["phases_ms_per_frame"][k] for r in scaling] for k in PHASES})
     lines += ["![ms per frame](ms-per-frame.png)", "", "![cost](us-per-particle-step.png)", "",
               "![phases](phases.png)", ""]
