@@ -162,15 +162,17 @@ def test_a_held_crate_pressed_into_a_wall_s_foot_does_not_shake(target):
     at tens of rad/s flung the squeezed water out at over 50 m/s)."""
     from game.level import load_level
 
-    sim = Simulation(load_level("levels/04-crate.json"))
+    # with the Clavet solver the level was first played with, where the rattle was found
+    sim = Simulation(load_level("levels/04-crate.json"), solver="clavet")
     body = sim.world.by_id["crate"].body
     body.angle = 1.47
     body.position = (1.352, 0.27)
     sim.run(10 * sim.dt)
     sim.grab((body.position.x, body.position.y))
     spins = drag_toward(sim, body, target, 2.0, 2.0)
-    reversals = sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and max(abs(a), abs(b)) > 2.0)
-    # tipping over flat against the sill turns it at up to 12 rad/s; the rattle reached 21-27
+    # a rattle turns it one way and then the other, both fast (-7 then +7 rad/s); tipping over turns
+    # it at up to 9-12 rad/s and its landing rocks it at 2-4; the rattle reached 21-27 rad/s
+    reversals = sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and min(abs(a), abs(b)) > 4.0)
     assert reversals == 0 and max(abs(w) for w in spins) < 20.0, (reversals, max(abs(w) for w in spins))
     s = sim.summary()
     assert s["escaped"] == 0 and s["nan"] == 0
