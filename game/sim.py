@@ -509,7 +509,7 @@ class Simulation:
             self._reach = [body_reach(b) for b in bodies]  # shapes are fixed: once per body
         self.body_previous = transforms_array(bodies, self._reach)
         world.drive_kinematic(t, dt)
-        world.pull_grip()
+        world.pull_grip(dt)
         world.space.step(dt)
         self._guard_bodies()
         self.body_current = transforms_array(bodies, self._reach)

@@ -210,3 +210,27 @@ def test_the_grip_follows_a_moving_pointer_without_lag_and_never_teleports():
     sim.step()
     # 500 N per kg at most: half of a t^2 over 1/120 s is 1.7 cm
     assert 0.005 < body.position.x - 1.0 < 0.018, body.position
+
+
+def test_a_plank_held_by_its_end_swings_smoothly_even_at_one_substep():
+    """The grip's spring is applied once per substep: a long step must not make it overshoot (at
+    one substep of 1/120 s a plank held by its end, whose end is a quarter of its mass, jittered
+    between -25 and +25 rad/s from one step to the next before the spring softened to fit)."""
+    for substeps in (1, 4):
+        level = parse_level({
+            "format": "splashbox.level/1",
+            "world": {"size": [4.0, 2.0]},
+            "fluid": {"params": {"substeps": substeps}},
+            "colliders": [{"kind": "box", "center": [1.0, 1.0], "size": [0.6, 0.04], "body": "dynamic",
+                           "density": 500.0, "id": "plank"}],
+        }, "plank")
+        sim = Simulation(level)
+        body = sim.world.bodies[0].body
+        sim.grab((1.29, 1.0))
+        spins = []
+        for k in range(240):
+            sim.move((1.29 + 0.3 * math.sin(k * 0.05), 1.0 + 0.2 * math.sin(k * 0.07)))
+            sim.step()
+            spins.append(body.angular_velocity)
+        reversals = sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and min(abs(a), abs(b)) > 4.0)
+        assert reversals == 0 and max(abs(w) for w in spins) < 20.0, (substeps, reversals, max(map(abs, spins)))

@@ -19,7 +19,6 @@ import pymunk.autogeometry
 
 from game.level import Collider, Level
 
-# collision categories: the mouse grip must not collide with anything
 # The grip is a damped spring from the pointer to the point it took hold of (a soft mouse joint):
 # stiff enough to drag a body through water at once, soft enough that a pointer pressed into a wall
 # pushes the body into it with a bounded force instead of a rigid constraint fighting the contacts.
@@ -32,24 +31,30 @@ COLLISION_SLOP = 0.001  # m of overlap pymunk lets resting bodies keep
 
 @dataclass
 class Grip:
-    """The pointer's hold on a dynamic body: where on the body (``anchor_b``, in its frame)."""
+    """The pointer's hold on a dynamic body: where on the body (``anchor_b``, in its frame), and
+    how much lighter the body is at that point than at its centre (``leverage``, m / m_point =
+    1 + m r^2 / I: 1 at the centre, 4 at a box's corner)."""
 
     body: pymunk.Body
     anchor_b: tuple[float, float]
+    leverage: float = 1.0
 
-    def force(self, target: pymunk.Vec2d, target_velocity: pymunk.Vec2d) -> tuple[float, float, pymunk.Vec2d]:
-        """The spring's force on the held point, and that point in the world.
+    def force(self, target: pymunk.Vec2d, target_velocity: pymunk.Vec2d,
+              dt: float) -> tuple[float, float, pymunk.Vec2d]:
+        """The spring's force on the held point for a substep of ``dt``, and that point in the world.
 
         ``m (w^2 e + 2 z w (u - v))`` with ``e`` the pointer's offset from the point, ``u`` its
         velocity and ``v`` the point's, at most ``GRIP_FORCE_PER_KG`` per kg. It is applied
-        explicitly once per substep: the point's effective mass is at least a quarter of the
-        body's (a box held by a corner), so its stiffest mode is ``2 w``, which at the substeps'
-        1/480 s and less stays far inside the explicit limit (2 w dt = 0.26, damping 1.05 < 2).
+        explicitly once per substep, so the damping of the point's own motion, ``2 z w leverage``
+        per second, must stay below 2 / dt (beyond, it overshoots and the body jitters). ``w`` is
+        lowered to keep it at 1.5 / dt at most: at the water's 1/480 s that never binds (a corner
+        needs 90 rad/s, the spring has 63); at one substep of 1/120 s a corner's grip softens to
+        3.6 Hz.
         """
         body = self.body
         point = body.local_to_world(self.anchor_b)
         velocity = body.velocity_at_world_point(point)
-        w = 2.0 * math.pi * GRIP_FREQUENCY
+        w = min(2.0 * math.pi * GRIP_FREQUENCY, 1.5 / (2.0 * GRIP_DAMPING * self.leverage * dt))
         k = body.mass * w * w
         c = body.mass * 2.0 * GRIP_DAMPING * w
         fx = k * (target.x - point.x) + c * (target_velocity.x - velocity.x)
@@ -259,7 +264,9 @@ class World:
         self.mouse.velocity = (0.0, 0.0)
         self.grip_target = None
         local = body.world_to_local(tuple(point))
-        self.grip = Grip(body, (float(local.x), float(local.y)))
+        arm = local - body.center_of_gravity
+        leverage = 1.0 + body.mass * arm.get_length_sqrd() / body.moment if body.moment > 0.0 else 1.0
+        self.grip = Grip(body, (float(local.x), float(local.y)), leverage)
         self.held = entry
         return True
 
@@ -271,12 +278,12 @@ class World:
         self.grip_target = (float(point[0]), float(point[1]))
         self.mouse.velocity = ((point[0] - old.x) / dt, (point[1] - old.y) / dt)
 
-    def pull_grip(self) -> None:
-        """Before a substep's ``space.step``: the grip's spring force on the held body (pymunk
-        clears a body's forces after every step, so this is set anew each substep)."""
+    def pull_grip(self, dt: float) -> None:
+        """Before a substep's ``space.step`` of ``dt``: the grip's spring force on the held body
+        (pymunk clears a body's forces after every step, so this is set anew each substep)."""
         if self.grip is None or self.grip.body.space is None:
             return
-        fx, fy, point = self.grip.force(self.mouse.position, self.mouse.velocity)
+        fx, fy, point = self.grip.force(self.mouse.position, self.mouse.velocity, dt)
         self.grip.body.apply_force_at_world_point((fx, fy), point)
 
     def settle_grip(self) -> None:
