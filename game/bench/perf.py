@@ -281,13 +281,15 @@ def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVE
             runs[solver, n].append(r)
             progress.step(f"{solver}, {r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame"
                           + (f" (round {k + 1} of {rounds})" if rounds > 1 else ""))
-    scaling = []
-    for solver, n in plan:
-        ordered = sorted(runs[solver, n], key=lambda r: r["ms_per_frame"])
-        median = ordered[(len(ordered) - 1) // 2]
-        scaling.append({"scene": "dam break, 3 bodies", "solver": solver, **median,
-                        "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs[solver, n]]})
-    return scaling
+    return [{"scene": "dam break, 3 bodies", "solver": solver, **median_round(runs[solver, n])}
+            for solver, n in plan]
+
+
+def median_round(runs: list[dict]) -> dict:
+    """The run of median ms per frame (the lower of the middle two for an even count), with every
+    run's ms per frame, in the order they ran, as ``rounds_ms_per_frame``."""
+    ordered = sorted(runs, key=lambda r: r["ms_per_frame"])
+    return {**ordered[(len(ordered) - 1) // 2], "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs]}
 
 
 def time_skips(count: int, frames: int, rounds: int, progress) -> dict:
@@ -303,12 +305,8 @@ def time_skips(count: int, frames: int, rounds: int, progress) -> dict:
     for _ in range(rounds):
         for key, level in scenes.items():
             runs[key].append(time_frames(level, frames, name=key))
-    out = {}
-    for key in scenes:
-        ordered = sorted(runs[key], key=lambda r: r["ms_per_frame"])
-        out[key] = {**ordered[(len(ordered) - 1) // 2], "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs[key]]}
     progress.step("bodies and static colliders")
-    return out
+    return {key: median_round(runs[key]) for key in scenes}
 
 
 def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None,
