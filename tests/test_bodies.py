@@ -154,6 +154,12 @@ def drag_toward(sim, body, target, speed, seconds):
     return spins
 
 
+def rattles(spins, fast=4.0):
+    """How often an angular velocity turned from one way to the other, both faster than ``fast``
+    rad/s, from one step to the next: a rattle (coming to rest, or rocking slowly, is not one)."""
+    return sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and min(abs(a), abs(b)) > fast)
+
+
 @pytest.mark.parametrize("target", [(1.5, 0.1), (1.45, 0.25)])
 def test_a_held_crate_pressed_into_a_wall_s_foot_does_not_shake(target):
     """The crate of 04-crate stood on end against the sill, grabbed at its centre and dragged
@@ -170,9 +176,9 @@ def test_a_held_crate_pressed_into_a_wall_s_foot_does_not_shake(target):
     sim.run(10 * sim.dt)
     sim.grab((body.position.x, body.position.y))
     spins = drag_toward(sim, body, target, 2.0, 2.0)
-    # a rattle turns it one way and then the other, both fast (-7 then +7 rad/s); tipping over turns
-    # it at up to 9-12 rad/s and its landing rocks it at 2-4; the rattle reached 21-27 rad/s
-    reversals = sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and min(abs(a), abs(b)) > 4.0)
+    # the rattle turned it -7 then +7 rad/s and reached 21-27 rad/s; tipping over turns it at up to
+    # 9-12 rad/s and its landing rocks it at 2-4
+    reversals = rattles(spins)
     assert reversals == 0 and max(abs(w) for w in spins) < 20.0, (reversals, max(abs(w) for w in spins))
     s = sim.summary()
     assert s["escaped"] == 0 and s["nan"] == 0
@@ -232,5 +238,5 @@ def test_a_plank_held_by_its_end_swings_smoothly_even_at_one_substep():
             sim.move((1.29 + 0.3 * math.sin(k * 0.05), 1.0 + 0.2 * math.sin(k * 0.07)))
             sim.step()
             spins.append(body.angular_velocity)
-        reversals = sum(1 for a, b in zip(spins, spins[1:]) if a * b < 0 and min(abs(a), abs(b)) > 4.0)
+        reversals = rattles(spins)
         assert reversals == 0 and max(abs(w) for w in spins) < 20.0, (substeps, reversals, max(map(abs, spins)))
