@@ -22,7 +22,7 @@ from game.app import editor_model as em  # noqa: E402
 from game.app.editor import EditorPlayView, EditorView  # noqa: E402
 from game.app.editor_model import Ref, open_for_editing  # noqa: E402
 from game.cli import main  # noqa: E402
-from game.level import BlockEmitter, Collider, Level, StreamEmitter, World, Zone, load_level  # noqa: E402
+from game.level import BlockEmitter, Collider, Fluid, Level, StreamEmitter, World, Zone, load_level  # noqa: E402
 
 WINDOW = (1200, 700)
 LEFT = arcade.MOUSE_BUTTON_LEFT
@@ -760,7 +760,8 @@ def test_edit_refuses_bad_input_with_one_line(tmp_path, write_level, capsys):
 
 def test_a_new_level_is_a_closed_8_by_4_5_world_and_unsaved_until_changed(tmp_path):
     opened = open_for_editing(tmp_path / "my_first-level.json")
-    assert opened.level == Level(World((8.0, 4.5), (0.0, -9.81), "closed"), name="My first level")
+    assert opened.level == Level(World((8.0, 4.5), (0.0, -9.81), "closed"), fluid=Fluid(solver="pbf"),
+                                 name="My first level")
     assert opened.saved is None and not opened.imported
     assert em.default_new_path(tmp_path) == tmp_path / "untitled.json"
     (tmp_path / "untitled.json").write_text("{}")

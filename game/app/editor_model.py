@@ -30,6 +30,7 @@ from typing import Any
 from game.level import (
     BlockEmitter,
     Collider,
+    Fluid,
     Level,
     LevelError,
     Oscillate,
@@ -42,6 +43,7 @@ from game.level import (
 
 GRID = 0.05  # m, the snapping step
 NEW_WORLD = (8.0, 4.5)  # m, a new level's world
+NEW_SOLVER = "pbf"  # a new level's fluid solver, as the campaign's water levels
 ROUND = 6  # decimals (µm) every coordinate the editor computes is rounded to
 MIN_SIZE = 0.01  # m: resizing never makes a side or radius smaller than this
 ANGLE_STEP = math.radians(15.0)  # rotation snaps to this with snapping on
@@ -96,8 +98,9 @@ def level_title(path) -> str:
 
 
 def new_level(path) -> Level:
-    """The level a path that does not exist starts with: a closed 8 x 4.5 m world."""
-    return Level(World(NEW_WORLD), name=level_title(path), path=os.fspath(path))
+    """The level a path that does not exist starts with: a closed 8 x 4.5 m world of water on the
+    solver the campaign's water levels use (PBF: it keeps deep water incompressible)."""
+    return Level(World(NEW_WORLD), fluid=Fluid(solver=NEW_SOLVER), name=level_title(path), path=os.fspath(path))
 
 
 # ---------------------------------------------------------------------------------------------

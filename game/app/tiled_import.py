@@ -31,7 +31,14 @@ import math
 from pathlib import Path
 from typing import Any
 
-from game.app.editor_model import DEFAULT_DENSITY, DEFAULT_MOTION, DEFAULT_SEGMENT_RADIUS, DEFAULT_TARGET, r
+from game.app.editor_model import (
+    DEFAULT_DENSITY,
+    DEFAULT_MOTION,
+    DEFAULT_SEGMENT_RADIUS,
+    DEFAULT_TARGET,
+    NEW_SOLVER,
+    r,
+)
 from game.level import (
     BlockEmitter,
     Collider,
@@ -132,7 +139,7 @@ class _Importer:
         world = World((r(self.width_px / self.ppm), r(self.height)), gravity=gravity,
                       bounds=_text(props, "bounds", "closed"))
         fluid = Fluid(preset=_text(props, "preset", "water"), spacing=_number(props, "spacing", 0.02, source),
-                      solver=_text(props, "solver", "clavet"))
+                      solver=_text(props, "solver", NEW_SOLVER))
         level = Level(world, fluid, name=_text(props, "name", self.path.stem.replace("_", " ")),
                       description=_text(props, "description", ""),
                       duration=_number(props, "duration", None, source), emitters=tuple(self.emitters),
