@@ -457,7 +457,7 @@ class Simulation:
         sweep_particles(
             position, previous, n, self.particle_radius, SKIN, self.params["friction"],
             c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.friction,
-            c.elasticity, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size,
+            c.elasticity, c.cell_start, c.cell_shapes, c.static_box, c.origin[0], c.origin[1], 1.0 / c.cell_size,
             c.nx, c.ny, c.moving, body_previous, body_current, hit_body, hit_move,
         )
 

@@ -103,9 +103,8 @@ def test_a_move_the_sweep_skips_is_one_its_searches_find_nothing_for():
     for _ in range(4000):
         sx, sy = rng.uniform(-0.05, width + 0.05), rng.uniform(-0.05, height + 0.05)
         ex, ey = sx + rng.uniform(-0.06, 0.06), sy + rng.uniform(-0.06, 0.06)
-        grid = (c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny)
-        if not nothing_near(sx, sy, ex, ey, sim.particle_radius, c.kind, c.radius, c.a, c.b, c.body, *grid,
-                            c.moving, prev, cur):
+        grid = (c.static_box, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny)
+        if not nothing_near(sx, sy, ex, ey, sim.particle_radius, *grid, c.body, c.moving, prev, cur):
             searched += 1
             continue
         skipped += 1

@@ -18,6 +18,7 @@ import numpy as np
 import pymunk
 
 CIRCLE, SEGMENT, POLYGON = 0, 1, 2
+BOX_MARGIN = 1e-9  # m a static shape's box is grown by beyond its radius (rounding)
 
 
 class ColliderSet:
@@ -113,6 +114,12 @@ class ColliderSet:
         self.cell_start[1:] = np.cumsum([len(c) for c in cells])
         flat = [k for c in cells for k in c]
         self.cell_shapes = np.array(flat, dtype=np.int64)
+        # every static shape's box grown by its radius and a hair, so that a test against it is
+        # never less careful than the kernels' own box tests (the sweep's skip, ``nothing_near``)
+        self.static_box = np.zeros((self.count, 4))
+        for k in self.static:
+            (lx, ly), (hx, hy) = self.bounds(int(k))
+            self.static_box[k] = (lx - BOX_MARGIN, ly - BOX_MARGIN, hx + BOX_MARGIN, hy + BOX_MARGIN)
 
     def bounds(self, k: int) -> tuple[tuple[float, float], tuple[float, float]]:
         """Axis-aligned box of shape ``k`` (its own coordinates) grown by its radius."""

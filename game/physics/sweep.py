@@ -281,19 +281,6 @@ def box_gap(k, px, py, kind, radius, a, b):
     return max(gx, gy, 0.0)
 
 
-@nb.njit(cache=True, inline="always")
-def apart(k, lo_x, lo_y, hi_x, hi_y, grow, kind, radius, a, b):
-    """True when the box [lo, hi] grown by ``grow`` misses the box of static shape k grown by its
-    radius: no point of the box is within ``grow`` of the shape."""
-    r = radius[k] + grow
-    if kind[k] == CIRCLE:
-        return (lo_x > a[k, 0] + r or hi_x < a[k, 0] - r or lo_y > a[k, 1] + r or hi_y < a[k, 1] - r)
-    if kind[k] == SEGMENT:
-        return (lo_x > max(a[k, 0], b[k, 0]) + r or hi_x < min(a[k, 0], b[k, 0]) - r
-                or lo_y > max(a[k, 1], b[k, 1]) + r or hi_y < min(a[k, 1], b[k, 1]) - r)
-    return lo_x > b[k, 0] + r or hi_x < a[k, 0] - r or lo_y > b[k, 1] + r or hi_y < a[k, 1] - r
-
-
 @nb.njit(cache=True)
 def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny).
@@ -503,14 +490,15 @@ def push_out(ex, ey, d, nx, ny, particle_radius, skin, move_x, move_y, stopped_x
 
 
 @nb.njit(cache=True, inline="always")
-def nothing_near(sx, sy, ex, ey, grow, kind, radius, a, b, body, cell_start, cell_shapes, origin_x, origin_y,
-                 inv_cell, gnx, gny, moving, body_previous, body_current):
-    """True when no collider can touch the move s -> e: every static shape listed in the cells its
-    box covers lies, box to box, farther than ``grow`` from it (:func:`apart`, what
-    :func:`ray_shape` and :func:`box_gap` reject before any edge) and every moving shape is out
-    of reach, by the very tests :func:`earliest_hit` makes on its first pass (which also cover
-    :func:`deepest_overlap` at e). Such a move is left as it is. The raster lists a shape in
-    every cell within a cell size of it: the shapes' own boxes let the water in that band skip too."""
+def nothing_near(sx, sy, ex, ey, grow, static_box, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx,
+                 gny, body, moving, body_previous, body_current):
+    """True when no collider can touch the move s -> e: the move's box, grown by ``grow``, misses
+    the box of every static shape listed in the cells it covers (``ColliderSet.static_box``: the
+    shape's box grown by its radius, what :func:`ray_shape` and :func:`box_gap` reject before any
+    edge) and every moving shape is out of reach, by the very tests :func:`earliest_hit` makes on
+    its first pass (which also cover :func:`deepest_overlap` at e). Such a move is left as it is.
+    The raster lists a shape in every cell within a cell size of it: the boxes let the water in
+    that band skip too."""
     if not (math.isfinite(sx) and math.isfinite(sy) and math.isfinite(ex) and math.isfinite(ey)):
         return False
     lo_x = min(sx, ex)
@@ -525,7 +513,9 @@ def nothing_near(sx, sy, ex, ey, grow, kind, radius, a, b, body, cell_start, cel
         for cx in range(x0, x1 + 1):
             c = cy * gnx + cx
             for m in range(cell_start[c], cell_start[c + 1]):
-                if not apart(cell_shapes[m], lo_x, lo_y, hi_x, hi_y, grow, kind, radius, a, b):
+                k = cell_shapes[m]
+                if (lo_x <= static_box[k, 2] + grow and hi_x >= static_box[k, 0] - grow
+                        and lo_y <= static_box[k, 3] + grow and hi_y >= static_box[k, 1] - grow):
                     return False
     move = math.sqrt((ex - sx) ** 2 + (ey - sy) ** 2)
     for m in range(moving.shape[0]):
@@ -543,7 +533,7 @@ def nothing_near(sx, sy, ex, ey, grow, kind, radius, a, b, body, cell_start, cel
 @nb.njit(parallel=True, cache=True)
 def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
-                    cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
+                    cell_start, cell_shapes, static_box, origin_x, origin_y, inv_cell, gnx, gny, moving,
                     body_previous, body_current, hit_body, hit_move):
     """Clamp every particle's move previous -> position against the colliders (step 7).
 
@@ -556,8 +546,8 @@ def sweep_particles(position, previous, count, particle_radius, skin, fluid_fric
         sy = previous[i, 1]
         ex = position[i, 0]
         ey = position[i, 1]
-        if nothing_near(sx, sy, ex, ey, particle_radius, kind, radius, a, b, body, cell_start, cell_shapes, origin_x,
-                        origin_y, inv_cell, gnx, gny, moving, body_previous, body_current):
+        if nothing_near(sx, sy, ex, ey, particle_radius, static_box, cell_start, cell_shapes, origin_x, origin_y,
+                        inv_cell, gnx, gny, body, moving, body_previous, body_current):
             # most of the water, away from every collider: what the passes below would conclude
             hit_body[i] = -1
             hit_move[i, 0] = 0.0
