@@ -944,25 +944,31 @@ def _compiled_count() -> int:
 
 
 def _compile(solvers, part: str = "all") -> None:
-    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, only the swept clamp's and
-    the coupling's (``sweep``: the scene is built, its particles swept and coupled once), or the
-    ``rest`` (the steps with those two left out)."""
+    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, only the swept clamp's, the
+    coupling's and the escape count's (``sweep``: the scene is built, its particles swept, coupled
+    and counted once), or the ``rest`` (the steps and the summary with those left out).
+
+    The ``sweep`` part's scene has no polygon (an open world, round bodies): the same kernel
+    signatures (an empty vertex array has the type of a full one) without the polygons' edge
+    burial, which the ``rest`` compiles; both processes had compiled it (1.3 s each)."""
     from game.level import parse_level
 
+    polygons = part != "sweep"
+    body = {"kind": "box", "size": [0.06, 0.06]} if polygons else {"kind": "circle", "radius": 0.03}
+    blade = {"kind": "box", "size": [0.04, 0.02]} if polygons else {"kind": "circle", "radius": 0.02}
     level = parse_level({
         "format": "splashbox.level/1",
-        "world": {"size": [0.6, 0.4], "bounds": "closed"},
+        "world": {"size": [0.6, 0.4], "bounds": "closed" if polygons else "open"},
         "fluid": {"spacing": 0.04},
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [0.24, 0.2]},
                      {"kind": "stream", "position": [0.3, 0.3], "direction": [1, 0], "speed": 1.0,
                       "width": 0.04, "rate": 50}],
         "colliders": [
             {"kind": "segment", "a": [0.3, 0.0], "b": [0.4, 0.1], "radius": 0.01},
-            {"kind": "polygon", "points": [[0.45, 0.0], [0.55, 0.0], [0.5, 0.05]]},
+            *([{"kind": "polygon", "points": [[0.45, 0.0], [0.55, 0.0], [0.5, 0.05]]}] if polygons else []),
             {"kind": "circle", "center": [0.5, 0.3], "radius": 0.03},
-            {"kind": "box", "center": [0.15, 0.3], "size": [0.06, 0.06], "body": "dynamic", "density": 500},
-            {"kind": "box", "center": [0.3, 0.3], "size": [0.04, 0.02], "body": "kinematic",
-             "motion": {"kind": "rotate", "speed": 1.0}},
+            {**body, "center": [0.15, 0.3], "body": "dynamic", "density": 500},
+            {**blade, "center": [0.3, 0.3], "body": "kinematic", "motion": {"kind": "rotate", "speed": 1.0}},
         ],
         "zones": [{"kind": "drain", "min": [0.55, 0.0], "max": [0.6, 0.05]},
                   {"kind": "goal", "min": [0.0, 0.0], "max": [0.3, 0.2], "target": 0.5}],
@@ -974,8 +980,10 @@ def _compile(solvers, part: str = "all") -> None:
             sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                        sim.hit_move)
             sim._couple(p.count, sim.dt, sim.body_current, sim.keep)
+            sim.escaped()
             continue
         if part == "rest":
             sim._sweep = sim._couple = lambda *args: None
+            sim.escaped = lambda: 0
         sim.run(2 * sim.dt)
         sim.summary()
