@@ -11,6 +11,12 @@ start compile for 34 s instead of 21 s. One kernel stays a ``prange`` loop on nu
 threads, the swept clamp (:func:`game.physics.sweep.sweep_particles`): compiled as a plain loop it
 ran at half the speed (docs/performance.md).
 
+A sequence of passes that would each be a :func:`split` (a solver's iterations, whose every pass
+reads what the one before wrote for the neighbours) runs as one :func:`cooperate` call instead:
+each thread runs the whole sequence over its range and waits for the others between passes at a
+:func:`rendezvous` (a barrier polled without the GIL), one handoff for the sequence instead of
+one per pass.
+
 The thread count is numba's setting (``NUMBA_NUM_THREADS``, by default the number of cores)
 unless :func:`set_threads` changed it, for both pools.
 """
@@ -18,9 +24,14 @@ unless :func:`set_threads` changed it, for both pools.
 from __future__ import annotations
 
 import os
+import platform
 import threading
 
 import numba
+import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 # below this many particles a kernel runs in the calling thread: handing a range to a worker
 # costs about 25 microseconds, what a neighbour pass over a few hundred particles takes
@@ -29,6 +40,79 @@ MIN_SPLIT = 512
 _threads = max(1, int(numba.config.NUMBA_NUM_THREADS))
 _workers: list[_Worker] = []
 _lock = threading.Lock()  # one split at a time (and no change of the count during one)
+
+# The rendezvous' shared counters: slot 8 t is how many rendezvous thread t has reached in the
+# current cooperate call (one cache line per thread), slot 0 of the last line is set when a thread
+# failed, so the others stop waiting. Reset at the start of every call.
+_LINE = 8
+_MAX_THREADS = 64
+ABORT = _LINE * _MAX_THREADS
+_sync = np.zeros(ABORT + _LINE, dtype=np.int64)
+# polls of a rendezvous before each yield of the processor to the scheduler (a few microseconds):
+# with more threads than cores a waiting thread must let the one it waits for run
+POLLS = 256
+_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
+_sched_yield = types.ExternalFunction("sched_yield", types.int32())
+
+
+@intrinsic
+def _load_acquire(typingctx, counters, index):
+    """``counters[index]`` read with acquire ordering: a poll the compiler cannot hoist out of a loop."""
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        pointer = cgutils.get_item_pointer(context, builder, signature.args[0], array, [args[1]])
+        return builder.load_atomic(pointer, "acquire", 8)
+
+    return types.int64(counters, index), codegen
+
+
+@intrinsic
+def _store_release(typingctx, counters, index, value):
+    """``counters[index] = value`` with release ordering: what this thread wrote before is seen first."""
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        pointer = cgutils.get_item_pointer(context, builder, signature.args[0], array, [args[1]])
+        value = context.cast(builder, args[2], signature.args[2], types.int64)
+        builder.store_atomic(value, pointer, "release", 8)
+        return context.get_dummy_value()
+
+    return types.void(counters, index, value), codegen
+
+
+@intrinsic
+def _pause(typingctx):
+    """The processor's spin-wait hint (none off x86)."""
+
+    def codegen(context, builder, signature, args):
+        if _X86:
+            hint = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), []),
+                                                  "llvm.x86.sse2.pause")
+            builder.call(hint, [])
+        return context.get_dummy_value()
+
+    return types.void(), codegen
+
+
+@numba.njit(cache=True, nogil=True)
+def rendezvous(sync, thread, parts):
+    """Wait until every one of the ``parts`` threads of a :func:`cooperate` call has reached as
+    many rendezvous as this one (so what each wrote before is seen by all). Returns True when a
+    thread failed: the caller must then return at once."""
+    reached = sync[thread * _LINE] + 1
+    _store_release(sync, thread * _LINE, reached)
+    for other in range(parts):
+        polls = 0
+        while _load_acquire(sync, other * _LINE) < reached:
+            if _load_acquire(sync, ABORT) != 0:
+                return True
+            _pause()
+            polls += 1
+            if polls == POLLS:
+                polls = 0
+                _sched_yield()
+    return _load_acquire(sync, ABORT) != 0
 
 
 class _Worker:
@@ -116,6 +200,37 @@ def start() -> None:
 def _spawn(parts: int) -> None:
     while len(_workers) < parts - 1:
         _workers.append(_Worker(f"splashbox-kernel-{len(_workers) + 1}"))
+
+
+def cooperate(kernel, count: int, *args) -> None:
+    """``kernel(start, stop, thread, parts, sync, *args)`` on every thread at once, one contiguous
+    range of ``[0, count)`` each (as :func:`split` cuts it); the kernel's passes meet at
+    ``rendezvous(sync, thread, parts)`` and return when it says a thread failed."""
+    parts = min(_threads if count >= MIN_SPLIT else 1, _MAX_THREADS)
+    with _lock:
+        _sync[:] = 0
+        if parts == 1:
+            kernel(0, count, 0, 1, _sync, *args)
+            return
+        _spawn(parts)
+        cuts = ranges(count, parts)
+        for thread, (worker, (lo, hi)) in enumerate(zip(_workers, cuts[1:]), start=1):
+            worker.start(_guarded, (kernel, lo, hi, thread, parts, args))
+        lo, hi = cuts[0]
+        try:
+            _guarded(kernel, lo, hi, 0, parts, args)
+        finally:
+            for worker in _workers[:parts - 1]:
+                worker.wait()
+
+
+def _guarded(kernel, lo: int, hi: int, thread: int, parts: int, args: tuple) -> None:
+    """One thread's share of a cooperate call; a failure tells the others to stop waiting."""
+    try:
+        kernel(lo, hi, thread, parts, _sync, *args)
+    except BaseException:
+        _sync[ABORT] = 1
+        raise
 
 
 def ranges(count: int, parts: int) -> list[tuple[int, int]]:

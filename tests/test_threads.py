@@ -80,3 +80,60 @@ def test_a_forked_child_splits_without_its_parents_workers(restore_threads):
             pytest.fail("the forked child's split never returned")
         time.sleep(0.05)
     assert os.waitstatus_to_exitcode(status) == 0
+
+
+@nb.njit(nogil=True)
+def _smooth_rounds(start, stop, thread, parts, sync, values, scratch, rounds):
+    """Each round every slot takes the mean of its two neighbours' values of the round before
+    (read across the ranges' edges): wrong as soon as one thread runs ahead of another."""
+    n = values.shape[0]
+    for _ in range(rounds):
+        for i in range(start, stop):
+            scratch[i] = 0.5 * (values[(i + n - 1) % n] + values[(i + 1) % n]) + 1.0
+        if threads.rendezvous(sync, thread, parts):
+            return
+        for i in range(start, stop):
+            values[i] = scratch[i]
+        if threads.rendezvous(sync, thread, parts):
+            return
+
+
+@nb.njit(nogil=True)
+def _fail_after_rounds(start, stop, thread, parts, sync, limit, rounds, reached):
+    for r in range(rounds):
+        if r == 3 and stop > limit:
+            raise ValueError("slot beyond the limit")
+        if threads.rendezvous(sync, thread, parts):
+            return
+        reached[thread] = r + 1
+
+
+def _smooth_serially(values, rounds):
+    for _ in range(rounds):
+        values = 0.5 * (np.roll(values, 1) + np.roll(values, -1)) + 1.0
+    return values
+
+
+@pytest.mark.parametrize("count", [5, threads.MIN_SPLIT, 10_007])
+@pytest.mark.parametrize("thread_count", [1, 2, 3])
+def test_cooperating_threads_meet_between_passes(count, thread_count, restore_threads):
+    threads.set_threads(thread_count)
+    start = np.random.default_rng(count).random(count)
+    values = start.copy()
+    threads.cooperate(_smooth_rounds, count, values, np.zeros(count), 40)
+    assert np.array_equal(values, _smooth_serially(start, 40))
+    values = start.copy()  # and again on the same threads: the rendezvous count starts afresh
+    threads.cooperate(_smooth_rounds, count, values, np.zeros(count), 7)
+    assert np.array_equal(values, _smooth_serially(start, 7))
+
+
+def test_a_failing_thread_releases_the_others_and_reaches_the_caller(restore_threads):
+    threads.set_threads(2)
+    count = 4 * threads.MIN_SPLIT
+    reached = np.zeros(2, dtype=np.int64)
+    with pytest.raises(ValueError):  # only the worker's range fails; the caller's stops waiting for it
+        threads.cooperate(_fail_after_rounds, count, count - 10, 10, reached)
+    assert reached[0] <= 3
+    values = np.ones(count)
+    threads.cooperate(_smooth_rounds, count, values, np.zeros(count), 5)
+    assert np.array_equal(values, _smooth_serially(np.ones(count), 5))

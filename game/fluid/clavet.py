@@ -54,7 +54,7 @@ from game.fluid.kernels import (
     row_range,
     xsph_smoothing,
 )
-from game.threads import split
+from game.threads import cooperate, rendezvous
 
 
 @nb.njit(cache=True)
@@ -227,25 +227,40 @@ def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny,
         displacement[i, 1] = dy_
 
 
-@nb.njit(cache=True)
-def apply_displacement(position, count, displacement, contact_count, contact_distance, contact_normal):
-    """Move every particle by its displacement; contacts follow by their normal (linearised)."""
-    for i in range(count):
+@nb.njit(cache=True, nogil=True)
+def apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys):
+    """Move every particle of the range by its displacement; its contacts follow by their normal
+    (linearised) and its coordinate columns are refreshed."""
+    for i in range(start, stop):
         dx = displacement[i, 0]
         dy = displacement[i, 1]
         position[i, 0] += dx
         position[i, 1] += dy
+        xs[i] = position[i, 0]
+        ys[i] = position[i, 1]
         for k in range(contact_count[i]):
             contact_distance[i, k] += dx * contact_normal[i, k, 0] + dy * contact_normal[i, k, 1]
 
 
-@nb.njit(cache=True)
-def split_columns(pairs, count, first, second):
-    """``first, second = pairs[:count, 0], pairs[:count, 1]``: the neighbour loops read
+@nb.njit(cache=True, nogil=True)
+def columns(start, stop, pairs, first, second):
+    """``first, second = pairs[start:stop, 0], pairs[start:stop, 1]``: the neighbour loops read
     coordinates from contiguous columns."""
-    for i in range(count):
+    for i in range(start, stop):
         first[i] = pairs[i, 0]
         second[i] = pairs[i, 1]
+
+
+@nb.njit(cache=True, nogil=True)
+def start_substep(start, stop, position, xs, ys, budget, allowance, contact_push):
+    """A relaxation's first touch of its range: coordinate columns, each particle's move budget
+    for the substep, no wall push yet."""
+    columns(start, stop, position, xs, ys)
+    for i in range(start, stop):
+        budget[i] = allowance
+        for k in range(contact_push.shape[1]):
+            contact_push[i, k, 0] = 0.0
+            contact_push[i, k, 1] = 0.0
 
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
@@ -284,28 +299,47 @@ def viscosity_impulses(start, stop, xs, ys, vxs, vys, particle_cell, cell_start,
         new_velocity[i, 1] = vy + ay
 
 
-def pair_viscosity(particles, grid, solver, dt: float, awake) -> None:
-    """Run :func:`viscosity_impulses` with ``solver``'s coefficients and work columns (``xs``,
-    ``ys``, ``vxs``, ``vys``) into ``solver.new_velocity`` (shared by both solvers)."""
-    n = particles.count
-    split_columns(particles.position, n, solver.xs, solver.ys)
-    split_columns(particles.velocity, n, solver.vxs, solver.vys)
-    split(
-        viscosity_impulses, n, solver.xs, solver.ys, solver.vxs, solver.vys, grid.particle_cell, grid.cell_start,
-        grid.nx, grid.ny, solver.kernel_radius, dt, solver.sigma, solver.beta, solver.pair_limit, solver.new_velocity,
-        awake,
-    )
+@nb.njit(cache=True, nogil=True)
+def velocity_passes(start, stop, thread, parts, sync, position, velocity, xs, ys, vxs, vys, particle_cell,
+                    cell_start, nx, ny, kernel_radius, dt, viscosity, sigma, beta, pair_limit, xsph, new_velocity,
+                    awake):
+    """Pairwise viscosity impulses (:func:`viscosity_impulses`, when ``viscosity``), then XSPH
+    (:func:`~game.fluid.kernels.xsph_smoothing`, when ``xsph`` > 0) on the velocities, each
+    reading the velocities the one before left, as one :func:`~game.threads.cooperate` call
+    (shared by both solvers; ``vxs``, ``vys`` and ``new_velocity`` are work columns)."""
+    columns(start, stop, position, xs, ys)
+    columns(start, stop, velocity, vxs, vys)
+    if rendezvous(sync, thread, parts):
+        return
+    if viscosity:
+        viscosity_impulses(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, dt,
+                           sigma, beta, pair_limit, new_velocity, awake)
+        if rendezvous(sync, thread, parts):
+            return
+        for i in range(start, stop):
+            velocity[i, 0] = vxs[i] = new_velocity[i, 0]
+            velocity[i, 1] = vys[i] = new_velocity[i, 1]
+        if rendezvous(sync, thread, parts):
+            return
+    if xsph > 0.0:
+        xsph_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, xsph,
+                       new_velocity)
+        if rendezvous(sync, thread, parts):
+            return
+        for i in range(start, stop):
+            velocity[i, 0] = new_velocity[i, 0]
+            velocity[i, 1] = new_velocity[i, 1]
 
 
-def xsph_velocities(particles, grid, solver) -> None:
-    """Run :func:`~game.fluid.kernels.xsph_smoothing` with ``solver``'s strength and work columns
-    into ``solver.new_velocity`` (shared by both solvers)."""
-    n = particles.count
-    split_columns(particles.position, n, solver.xs, solver.ys)
-    split_columns(particles.velocity, n, solver.vxs, solver.vys)
-    split(
-        xsph_smoothing, n, solver.xs, solver.ys, solver.vxs, solver.vys, grid.particle_cell, grid.cell_start,
-        grid.nx, grid.ny, solver.kernel_radius, solver.xsph, solver.new_velocity,
+def smooth_velocities(particles, grid, solver, dt: float, awake) -> None:
+    """Run :func:`velocity_passes` with ``solver``'s coefficients and work columns (``xs``, ``ys``,
+    ``vxs``, ``vys``, ``new_velocity``): the velocity passes of both solvers."""
+    if not (solver.has_viscosity or solver.xsph > 0.0):
+        return
+    cooperate(
+        velocity_passes, particles.count, particles.position, particles.velocity, solver.xs, solver.ys, solver.vxs,
+        solver.vys, grid.particle_cell, grid.cell_start, grid.nx, grid.ny, solver.kernel_radius, dt,
+        solver.has_viscosity, solver.sigma, solver.beta, solver.pair_limit, solver.xsph, solver.new_velocity, awake,
     )
 
 
@@ -318,6 +352,63 @@ def mean_compression(density, count, rest_density):
         if e > 0.0:
             total += e
     return total / count if count else 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys, ids, particle_cell, cell_start, nx,
+                      ny, kernel_radius, dt, contact_count, contact_distance, contact_normal, table, density, active,
+                      awake, rest_density, rest_near_density, relaxation, near_stiffness, memory, iterations,
+                      min_iterations, tolerance, carried, total, pressure_step, near_pressure, displacement,
+                      contact_push, max_move, budget, done):
+    """A substep's relaxation (:meth:`ClavetSolver.relax`) as one :func:`~game.threads.cooperate`
+    call: the warm start by the carried pressure (``memory`` > 0), then up to ``iterations``
+    passes of densities and displacements, each thread over its range, meeting between passes.
+    ``done[0]`` receives the number of passes made."""
+    start_substep(start, stop, position, xs, ys, budget, CORRECTION_SPEED * dt, contact_push)
+    for i in range(start, stop):
+        # without memory the step starts from no pressure (the published method)
+        total[i] = carried[i] if memory > 0.0 else 0.0
+        near_pressure[i] = 0.0
+    if rendezvous(sync, thread, parts):
+        return
+    if memory > 0.0:
+        # warm start: first move by the pressure carried from the last steps, so the passes
+        # below correct only what that pressure leaves (the residual), not the whole weight
+        relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt, carried,
+                        near_pressure, contact_count, contact_distance, contact_normal, table, displacement,
+                        contact_push, awake, max_move, budget)
+        if rendezvous(sync, thread, parts):
+            return
+        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
+        if rendezvous(sync, thread, parts):
+            return
+    passes = 0
+    for iteration in range(iterations):
+        compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
+                          contact_distance, contact_normal, table, density, active, rest_density, dt * dt,
+                          rest_near_density, relaxation, near_stiffness, total, pressure_step, near_pressure)
+        if rendezvous(sync, thread, parts):
+            return
+        passes = iteration + 1
+        # every thread sums the same densities in the same order: they all stop alike
+        if tolerance > 0.0 and passes >= min_iterations:
+            if mean_compression(density, count, rest_density) < tolerance:
+                break
+        relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt,
+                        pressure_step, near_pressure, contact_count, contact_distance, contact_normal, table,
+                        displacement, contact_push, awake, max_move, budget)
+        if rendezvous(sync, thread, parts):
+            return
+        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
+        if rendezvous(sync, thread, parts):
+            return
+    # the carried pressure follows the solved one slowly (an integral term: a deep column
+    # ends up held by pressure, not by compression; too fast a follower rings)
+    if memory > 0.0:
+        for i in range(start, stop):
+            carried[i] += memory * (total[i] - carried[i])
+    if thread == 0:
+        done[0] = passes
 
 
 class ClavetSolver:
@@ -367,6 +458,7 @@ class ClavetSolver:
         # the velocity columns of the viscosity pass reuse two arrays the relaxation fills afresh
         self.vxs = self.pressure_step
         self.vys = self.near_pressure
+        self._passes = np.zeros(1, dtype=np.int64)
 
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
         """Move particles toward rest density (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
@@ -378,69 +470,24 @@ class ClavetSolver:
         self._reserve(particles.capacity)
         # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
         self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
-        nb_ = neighbours
+        g = neighbours
         self.max_move = 0.25 * self.kernel_radius
-        self.budget[:n] = CORRECTION_SPEED * dt
-        contacts.push[:n] = 0.0  # what the walls give this substep, for the coupling
-        memory = self.params["pressure_memory"]
-        carried = particles.pressure
-        total = self.total_pressure
-        # without memory the step starts from no pressure (the published method)
-        total[:n] = carried[:n] if memory > 0.0 else 0.0
-        self.near_pressure[:n] = 0.0
-        xs, ys = self.xs, self.ys
-        cells = (nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny, self.kernel_radius)
-        split_columns(particles.position, n, xs, ys)
-        if memory > 0.0:
-            # warm start: first move by the pressure carried from the last steps, so the passes
-            # below correct only what that pressure leaves (the residual), not the whole weight
-            split(
-                relax_positions, n, xs, ys, particles.ids, *cells, dt, carried, self.near_pressure, contacts.count,
-                contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake, self.max_move,
-                self.budget,
-            )
-            apply_displacement(
-                particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
-            )
-            split_columns(particles.position, n, xs, ys)
-        self.last_iterations = 0
-        for iteration in range(self.iterations):
-            split(
-                compute_densities, n, xs, ys, *cells, contacts.count, contacts.distance, contacts.normal, self.table,
-                self.density, active, self.rest_density, dt * dt, self.rest_near_density, self.params["relaxation"],
-                self.params["near_stiffness"], total, self.pressure_step, self.near_pressure,
-            )
-            self.last_iterations = iteration + 1
-            compression = mean_compression(self.density, n, self.rest_density)
-            if compression < self.tolerance and iteration + 1 >= self.min_iterations:
-                break
-            split(
-                relax_positions, n, xs, ys, particles.ids, *cells, dt, self.pressure_step, self.near_pressure,
-                contacts.count, contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
-                self.max_move, self.budget,
-            )
-            apply_displacement(
-                particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
-            )
-            split_columns(particles.position, n, xs, ys)
-        # the carried pressure follows the solved one slowly (an integral term: a deep column
-        # ends up held by pressure, not by compression; too fast a follower rings)
-        if memory > 0.0:
-            carried[:n] += memory * (total[:n] - carried[:n])
+        cooperate(
+            relaxation_passes, n, n, particles.position, self.xs, self.ys, particles.ids, g.particle_cell,
+            g.cell_start, g.nx, g.ny, self.kernel_radius, dt, contacts.count, contacts.distance, contacts.normal,
+            self.table, self.density, active, awake, self.rest_density, self.rest_near_density,
+            self.params["relaxation"], self.params["near_stiffness"], self.params["pressure_memory"], self.iterations,
+            self.min_iterations, self.tolerance, particles.pressure, self.total_pressure, self.pressure_step,
+            self.near_pressure, self.displacement, contacts.push, self.max_move, self.budget, self._passes,
+        )
+        self.last_iterations = int(self._passes[0])
         if n and active[:n].any():
             self.max_density_error, self.mean_density_error = density_errors(self.density, n, self.rest_density,
                                                                              active)
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """Pairwise viscosity impulses on the velocities (after ``v = (x - x_prev) / dt``)."""
-        n = particles.count
         self._reserve(particles.capacity)
         # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
         self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
-        nb_ = neighbours
-        if self.has_viscosity:
-            pair_viscosity(particles, nb_, self, dt, awake)
-            particles.velocity[:n] = self.new_velocity[:n]
-        if self.xsph > 0.0:
-            xsph_velocities(particles, nb_, self)
-            particles.velocity[:n] = self.new_velocity[:n]
+        smooth_velocities(particles, neighbours, self, dt, awake)

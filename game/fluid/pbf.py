@@ -38,7 +38,7 @@ import numba as nb
 import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
-from game.fluid.clavet import apply_displacement, pair_viscosity, split_columns, xsph_velocities
+from game.fluid.clavet import apply_moves, smooth_velocities, start_substep
 from game.fluid.kernels import (
     COINCIDENT,
     CORRECTION_SPEED,
@@ -49,7 +49,7 @@ from game.fluid.kernels import (
     pair_direction,
     row_range,
 )
-from game.threads import split
+from game.threads import cooperate, rendezvous, split
 
 # lower bound of the multiplier's denominator, as a share of the rest density (see constraint_pass)
 MIN_DENOMINATOR = 0.25
@@ -292,6 +292,58 @@ def vorticity_confinement(start, stop, position, velocity, particle_cell, cell_s
         new_velocity[i, 1] -= dt * a * nx_
 
 
+@nb.njit(cache=True, nogil=True)
+def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, particle_cell, cell_start, nx, ny,
+                      kernel_radius, dt, contact_count, contact_distance, contact_normal, table, rest_density,
+                      softness, min_denominator, relaxation, chebyshev, iterations, warm_start, scale, scorr_k,
+                      scorr_n, inv_w_dq, carried, multiplier, step, density, awake, active, displacement,
+                      contact_push, max_move, budget):
+    """A substep's constraint projection (:meth:`PBFSolver.relax`) as one
+    :func:`~game.threads.cooperate` call: the warm start by the carried multipliers, then
+    ``iterations`` constraint and displacement passes, each thread over its range, meeting
+    between passes."""
+    start_substep(start, stop, position, xs, ys, budget, CORRECTION_SPEED * dt, contact_push)
+    for i in range(start, stop):
+        multiplier[i] = warm_start * carried[i] if warm_start > 0.0 else 0.0
+        step[i] = 0.0
+    if rendezvous(sync, thread, parts):
+        return
+    if warm_start > 0.0:
+        displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale,
+                          multiplier, 0.0, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal, table,
+                          displacement, contact_push, awake, max_move, budget)
+        if rendezvous(sync, thread, parts):
+            return
+        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
+        if rendezvous(sync, thread, parts):
+            return
+    weight = 1.0
+    rho2 = chebyshev * chebyshev
+    for iteration in range(iterations):
+        # Chebyshev semi-iterative weights (Wang 2015): 1, 2 / (2 - rho^2), 4 / (4 - rho^2 w)
+        if iteration == 1:
+            weight = 2.0 / (2.0 - rho2)
+        elif iteration > 1:
+            weight = 4.0 / (4.0 - rho2 * weight)
+        constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
+                        contact_distance, contact_normal, table, rest_density, softness, min_denominator, relaxation,
+                        weight, multiplier, step, density, awake, active)
+        if rendezvous(sync, thread, parts):
+            return
+        displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale, step,
+                          scorr_k, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal, table,
+                          displacement, contact_push, awake, max_move, budget)
+        if rendezvous(sync, thread, parts):
+            return
+        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
+        if rendezvous(sync, thread, parts):
+            return
+    for i in range(start, stop):
+        # a sleeping particle's multiplier went through the warm start only: it keeps the carried one
+        if warm_start <= 0.0 or awake[i]:
+            carried[i] = multiplier[i]
+
+
 class PBFSolver:
     """Position based fluids for particles of the given spacing.
 
@@ -350,20 +402,6 @@ class PBFSolver:
         self.vys = self.multiplier
         self.vorticity = np.zeros(capacity)
 
-    def _move(self, particles, neighbours, contacts, step, scorr_k, awake) -> None:
-        n = particles.count
-        nb_ = neighbours
-        split(
-            displacement_pass, n, self.xs, self.ys, particles.ids, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
-            self.kernel_radius, self.scale, step, scorr_k, self.scorr_n, self.inv_w_dq, contacts.count,
-            contacts.distance, contacts.normal, self.table, self.displacement, contacts.push, awake,
-            self.max_move, self.budget,
-        )
-        apply_displacement(
-            particles.position, n, self.displacement, contacts.count, contacts.distance, contacts.normal,
-        )
-        split_columns(particles.position, n, self.xs, self.ys)
-
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
         """Project the density constraints (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
         only ``awake`` particles move and update their multipliers (a sleeping one holds the
@@ -374,41 +412,17 @@ class PBFSolver:
         self._reserve(particles.capacity)
         # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
         self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
-        nb_ = neighbours
+        g = neighbours
         self.max_move = 0.25 * self.kernel_radius
-        self.budget[:n] = CORRECTION_SPEED * dt
-        contacts.push[:n] = 0.0  # what the walls give this substep, for the coupling
-        split_columns(particles.position, n, self.xs, self.ys)
-        carried = particles.pressure  # the scaled multipliers of the last step, permuted with the particles
-        multiplier = self.multiplier
-        if self.warm_start > 0.0:
-            multiplier[:n] = self.warm_start * carried[:n]
-            self._move(particles, neighbours, contacts, multiplier, 0.0, awake)
-        else:
-            multiplier[:n] = 0.0
-        self.last_iterations = 0
-        self.step[:n] = 0.0
-        weight = 1.0
-        rho2 = self.chebyshev * self.chebyshev
-        for iteration in range(self.iterations):
-            # Chebyshev semi-iterative weights (Wang 2015): 1, 2 / (2 - rho^2), 4 / (4 - rho^2 w)
-            if iteration == 1:
-                weight = 2.0 / (2.0 - rho2)
-            elif iteration > 1:
-                weight = 4.0 / (4.0 - rho2 * weight)
-            split(
-                constraint_pass, n, self.xs, self.ys, nb_.particle_cell, nb_.cell_start, nb_.nx, nb_.ny,
-                self.kernel_radius, contacts.count, contacts.distance, contacts.normal, self.table,
-                self.rest_density, self.softness, MIN_DENOMINATOR * self.rest_density, self.relaxation, weight,
-                multiplier, self.step, self.density, awake, active,
-            )
-            self._move(particles, neighbours, contacts, self.step, self.scorr_k, awake)
-            self.last_iterations += 1
-        if self.warm_start > 0.0 and not awake[:n].all():
-            # a sleeping particle's multiplier went through the warm start only: keep it whole
-            carried[:n] = np.where(awake[:n], multiplier[:n], carried[:n])
-        else:
-            carried[:n] = multiplier[:n]
+        cooperate(
+            projection_passes, n, particles.position, self.xs, self.ys, particles.ids, g.particle_cell, g.cell_start,
+            g.nx, g.ny, self.kernel_radius, dt, contacts.count, contacts.distance, contacts.normal, self.table,
+            self.rest_density, self.softness, MIN_DENOMINATOR * self.rest_density, self.relaxation, self.chebyshev,
+            self.iterations, self.warm_start, self.scale, self.scorr_k, self.scorr_n, self.inv_w_dq,
+            particles.pressure, self.multiplier, self.step, self.density, awake, active, self.displacement,
+            contacts.push, self.max_move, self.budget,
+        )
+        self.last_iterations = self.iterations
         if active[:n].any():
             self.max_density_error, self.mean_density_error = density_errors(self.density, n, self.rest_density,
                                                                              active)
@@ -429,9 +443,4 @@ class PBFSolver:
                 self.vorticity_strength, dt, self.new_velocity, awake,
             )
             particles.velocity[:n] = self.new_velocity[:n]
-        if self.has_viscosity:
-            pair_viscosity(particles, nb_, self, dt, awake)
-            particles.velocity[:n] = self.new_velocity[:n]
-        if self.xsph > 0.0:
-            xsph_velocities(particles, nb_, self)
-            particles.velocity[:n] = self.new_velocity[:n]
+        smooth_velocities(particles, nb_, self, dt, awake)
