@@ -75,3 +75,16 @@ def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monke
     monkeypatch.setattr(simmod, "_compile", lambda solvers: time.sleep(0.8))
     assert simmod.warm_up(["clavet"], notice=said.append) == 0
     assert said == []
+
+
+def test_the_report_plots_label_narrow_log_axes():
+    import doctest
+
+    import game.bench.plot
+    from game.bench.plot import _ticks
+
+    result = doctest.testmod(game.bench.plot)
+    assert result.attempted > 0 and result.failed == 0
+    # the cost per particle-step spans less than a decade: it still gets several labelled ticks
+    assert len(_ticks(1.4, 2.4, True)) >= 3
+    assert _ticks(1.0, 1000.0, True) == [1.0, 10.0, 100.0, 1000.0]

@@ -26,9 +26,21 @@ LEFT, RIGHT, TOP, BOTTOM = 80, 220, 40, 60
 
 
 def _ticks(lo: float, hi: float, log: bool) -> list[float]:
+    """Tick values within [lo, hi]: on a log axis the powers of ten, or 1-2-5 steps, or every
+    digit, whichever first shows three; an axis narrower than that gets the linear axis' ticks.
+
+    >>> _ticks(8.0, 400.0, True)
+    [10.0, 20.0, 50.0, 100.0, 200.0]
+    >>> [round(t, 6) for t in _ticks(1.3, 2.6, True)]
+    [1.4, 1.6, 1.8, 2.0, 2.2, 2.4, 2.6]
+    """
     if log:
         first, last = math.floor(math.log10(lo)), math.ceil(math.log10(hi))
-        return [10.0**e for e in range(first, last + 1) if lo <= 10.0**e <= hi] or [lo, hi]
+        for mantissas in ((1,), (1, 2, 5), range(1, 10)):
+            ticks = [m * 10.0**e for e in range(first, last + 1) for m in mantissas if lo <= m * 10.0**e <= hi]
+            if len(ticks) >= 3:
+                return ticks
+        return _ticks(lo, hi, False)
     span = hi - lo
     step = 10 ** math.floor(math.log10(span / 5)) if span > 0 else 1.0
     for m in (1, 2, 5, 10):
