@@ -948,17 +948,18 @@ def _compile(solvers, part: str = "all") -> None:
     coupling's and the escape count's (``sweep``: the scene is built, its particles swept, coupled
     and counted once), or the ``rest`` (the steps and the summary with those left out).
 
-    The ``sweep`` part's scene has no polygon (an open world, round bodies): the same kernel
-    signatures (an empty vertex array has the type of a full one) without the polygons' edge
-    burial, which the ``rest`` compiles; both processes had compiled it (1.3 s each)."""
+    The ``rest`` part's scene has no polygon (round bodies): the same kernel signatures (an empty
+    vertex array has the type of a full one) without the polygons' edge burial, which the
+    ``sweep`` part compiles (the ``rest``, with the solvers' pass sequences, is the longer of the
+    two); both processes had compiled it (1.3 s each)."""
     from game.level import parse_level
 
-    polygons = part != "sweep"
+    polygons = part != "rest"
     body = {"kind": "box", "size": [0.06, 0.06]} if polygons else {"kind": "circle", "radius": 0.03}
     blade = {"kind": "box", "size": [0.04, 0.02]} if polygons else {"kind": "circle", "radius": 0.02}
     level = parse_level({
         "format": "splashbox.level/1",
-        "world": {"size": [0.6, 0.4], "bounds": "closed" if polygons else "open"},
+        "world": {"size": [0.6, 0.4], "bounds": "closed" if part == "all" else "open"},
         "fluid": {"spacing": 0.04},
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [0.24, 0.2]},
                      {"kind": "stream", "position": [0.3, 0.3], "direction": [1, 0], "speed": 1.0,

@@ -227,7 +227,7 @@ def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny,
         displacement[i, 1] = dy_
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, inline="always")
 def apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys):
     """Move every particle of the range by its displacement; its contacts follow by their normal
     (linearised) and its coordinate columns are refreshed."""
@@ -242,7 +242,7 @@ def apply_moves(start, stop, position, displacement, contact_count, contact_dist
             contact_distance[i, k] += dx * contact_normal[i, k, 0] + dy * contact_normal[i, k, 1]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, inline="always")
 def columns(start, stop, pairs, first, second):
     """``first, second = pairs[start:stop, 0], pairs[start:stop, 1]``: the neighbour loops read
     coordinates from contiguous columns."""
@@ -251,7 +251,7 @@ def columns(start, stop, pairs, first, second):
         second[i] = pairs[i, 1]
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, inline="always")
 def start_substep(start, stop, position, xs, ys, budget, allowance, contact_push):
     """A relaxation's first touch of its range: coordinate columns, each particle's move budget
     for the substep, no wall push yet."""
@@ -371,32 +371,27 @@ def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys,
         near_pressure[i] = 0.0
     if rendezvous(sync, thread, parts):
         return
-    if memory > 0.0:
-        # warm start: first move by the pressure carried from the last steps, so the passes
-        # below correct only what that pressure leaves (the residual), not the whole weight
-        relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt, carried,
+    passes = 0
+    # round -1 is the warm start: first move by the pressure carried from the last steps, so the
+    # passes after it correct only what that pressure leaves (the residual), not the whole weight;
+    # one call site per pass kernel (each is compiled into this function once)
+    for iteration in range(-1 if memory > 0.0 else 0, iterations):
+        moved = carried
+        if iteration >= 0:
+            compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
+                              contact_distance, contact_normal, table, density, active, rest_density, dt * dt,
+                              rest_near_density, relaxation, near_stiffness, total, pressure_step, near_pressure)
+            if rendezvous(sync, thread, parts):
+                return
+            passes = iteration + 1
+            # every thread sums the same densities in the same order: they all stop alike
+            if tolerance > 0.0 and passes >= min_iterations:
+                if mean_compression(density, count, rest_density) < tolerance:
+                    break
+            moved = pressure_step
+        relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt, moved,
                         near_pressure, contact_count, contact_distance, contact_normal, table, displacement,
                         contact_push, awake, max_move, budget)
-        if rendezvous(sync, thread, parts):
-            return
-        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
-        if rendezvous(sync, thread, parts):
-            return
-    passes = 0
-    for iteration in range(iterations):
-        compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
-                          contact_distance, contact_normal, table, density, active, rest_density, dt * dt,
-                          rest_near_density, relaxation, near_stiffness, total, pressure_step, near_pressure)
-        if rendezvous(sync, thread, parts):
-            return
-        passes = iteration + 1
-        # every thread sums the same densities in the same order: they all stop alike
-        if tolerance > 0.0 and passes >= min_iterations:
-            if mean_compression(density, count, rest_density) < tolerance:
-                break
-        relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt,
-                        pressure_step, near_pressure, contact_count, contact_distance, contact_normal, table,
-                        displacement, contact_push, awake, max_move, budget)
         if rendezvous(sync, thread, parts):
             return
         apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)

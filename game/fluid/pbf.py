@@ -308,30 +308,28 @@ def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, p
         step[i] = 0.0
     if rendezvous(sync, thread, parts):
         return
-    if warm_start > 0.0:
-        displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale,
-                          multiplier, 0.0, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal, table,
-                          displacement, contact_push, awake, max_move, budget)
-        if rendezvous(sync, thread, parts):
-            return
-        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
-        if rendezvous(sync, thread, parts):
-            return
     weight = 1.0
     rho2 = chebyshev * chebyshev
-    for iteration in range(iterations):
-        # Chebyshev semi-iterative weights (Wang 2015): 1, 2 / (2 - rho^2), 4 / (4 - rho^2 w)
-        if iteration == 1:
-            weight = 2.0 / (2.0 - rho2)
-        elif iteration > 1:
-            weight = 4.0 / (4.0 - rho2 * weight)
-        constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
-                        contact_distance, contact_normal, table, rest_density, softness, min_denominator, relaxation,
-                        weight, multiplier, step, density, awake, active)
-        if rendezvous(sync, thread, parts):
-            return
-        displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale, step,
-                          scorr_k, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal, table,
+    # round -1 is the warm start's move by the carried multipliers, each other one an iteration:
+    # one call site per pass kernel (each is compiled into this function once)
+    for iteration in range(-1 if warm_start > 0.0 else 0, iterations):
+        moved = multiplier
+        pressure = 0.0
+        if iteration >= 0:
+            # Chebyshev semi-iterative weights (Wang 2015): 1, 2 / (2 - rho^2), 4 / (4 - rho^2 w)
+            if iteration == 1:
+                weight = 2.0 / (2.0 - rho2)
+            elif iteration > 1:
+                weight = 4.0 / (4.0 - rho2 * weight)
+            constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
+                            contact_distance, contact_normal, table, rest_density, softness, min_denominator,
+                            relaxation, weight, multiplier, step, density, awake, active)
+            if rendezvous(sync, thread, parts):
+                return
+            moved = step
+            pressure = scorr_k
+        displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale, moved,
+                          pressure, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal, table,
                           displacement, contact_push, awake, max_move, budget)
         if rendezvous(sync, thread, parts):
             return
