@@ -45,6 +45,10 @@ def test_bench_perf_writes_its_report(tmp_path):
     assert data["memory"][0]["particles"] > 0
     table = (folder / "results.md").read_text()
     assert "µs / particle-step" in table and "Skips" in table
+    # the machine's speed, probed before and after, says how fast this run's minutes were
+    probes = data["machine"]["speed_probe_ns"]
+    assert len(probes) == 2 and all(0 < p < 1000 for p in probes)
+    assert f"{probes[0]:.2f} at the start" in table
     # the settled pool was timed asleep, the stirred one awake
     sleeping = data["skips"]["sleeping"]
     assert sleeping["calm"]["asleep_share"] == 1.0 and sleeping["sloshing"]["asleep_share"] < 1.0

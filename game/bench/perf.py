@@ -26,10 +26,12 @@ import tempfile
 import time
 from contextlib import contextmanager
 
+import numba as nb
 import numpy as np
 
 from game.bench.plot import Chart, stacked_bars
 from game.bench.report import Progress, machine, markdown_table, suite_folder, write_json, write_text
+from game.fluid.kernels import FAST
 
 FRAME = 1.0 / 60.0
 PHASES = ("grid", "contacts", "solver", "sweep", "coupling", "bodies", "zones", "other")
@@ -309,6 +311,40 @@ def time_skips(count: int, frames: int, rounds: int, progress) -> dict:
     return {key: median_round(runs[key]) for key in scenes}
 
 
+@nb.njit(cache=True, fastmath=FAST)
+def _probe_loop(xs, ys, rows, width, inv_h):
+    """The neighbour passes' arithmetic (distance, kernel weight, direction sum) over fixed
+    candidate rows: what the machine's speed does to them, whatever the code around them."""
+    total = 0.0
+    for i in range(xs.shape[0]):
+        lo = (i // width) * width
+        for row in range(rows):
+            base = (lo + row * width) % xs.shape[0]
+            for j in range(base, base + width):
+                rx = xs[j] - xs[i]
+                ry = ys[j] - ys[i]
+                r = np.sqrt(rx * rx + ry * ry)
+                w = max(1.0 - r * inv_h, 0.0)
+                total += w * w + w / max(r, 1e-9) * (rx + ry)
+    return total
+
+
+def speed_probe(repeats: int = 15) -> float:
+    """Nanoseconds per candidate of :func:`_probe_loop` on one thread (the fastest of ``repeats``
+    runs over 4,096 particles and 3 rows of 19 candidates each). The same code measures more on a
+    slower machine or in a slower minute of a shared one: runs are comparable through it."""
+    rng = np.random.default_rng(7)
+    xs = rng.random(4096) * 0.1
+    ys = rng.random(4096) * 0.1
+    _probe_loop(xs, ys, 3, 19, 20.0)
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        _probe_loop(xs, ys, 3, 19, 20.0)
+        best = min(best, time.perf_counter() - start)
+    return best * 1e9 / (4096 * 3 * 19)
+
+
 def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None,
         pool=None, rounds=None, solvers=TIMED_SOLVERS) -> dict:
     folder = suite_folder(out, "perf")
@@ -321,6 +357,7 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     from game.sim import warm_up
 
     warm_up()
+    probes = [speed_probe()]
     scaling = scaling_rows(counts, frames, rounds, progress, solvers)
     n = counts[min(1, len(counts) - 1)]
     skips = time_skips(n, frames, rounds, progress)
@@ -338,8 +375,9 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     level = str(Path(__file__).resolve().parent.parent.parent / "levels" / "01-vessels.json")
     start = startup(level)
     progress.step("start-up")
-    data = {"machine": machine(), "quick": quick, "scaling": scaling, "skips": skips, "memory": memory,
-            "startup": start}
+    probes.append(speed_probe())
+    data = {"machine": {**machine(), "speed_probe_ns": probes}, "quick": quick, "scaling": scaling, "skips": skips,
+            "memory": memory, "startup": start}
     write_json(os.path.join(folder, "results.json"), data)
     write_report(folder, data)
     summary = {"cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"]}
@@ -353,6 +391,15 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     return {"summary": summary, "exit": 0}
 
 
+def _probe_line(probes) -> str:
+    if not probes:
+        return "No speed probe was taken."
+    when = ["at the start", "at the end"] if len(probes) == 2 else [f"probe {k + 1}" for k in range(len(probes))]
+    return ("Speed probe (the neighbour passes' arithmetic on one thread, ns per candidate; the same code "
+            "measures more on a slower machine or in a slower minute of a shared one): "
+            + ", ".join(f"{p:.2f} {w}" for p, w in zip(probes, when)) + ".")
+
+
 def write_report(folder: str, data: dict) -> None:
     scaling = data["scaling"]
     rows = [{**r, **{f"ph_{k}": v for k, v in r["phases_ms_per_frame"].items()}} for r in scaling]
@@ -362,6 +409,7 @@ def write_report(folder: str, data: dict) -> None:
     lines = ["# Performance", "", f"{'Quick' if data['quick'] else 'Full'} run on {data['machine']['platform']}, "
              f"{data['machine']['cpus']} CPUs, {data['machine']['kernel_threads']} kernel threads. "
              "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame.", "",
+             _probe_line(data["machine"].get("speed_probe_ns")), "",
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
     rounds = len(scaling[0].get("rounds_ms_per_frame", [])) if scaling else 0
     if rounds > 1:
