@@ -878,8 +878,9 @@ def warm_up(solvers=None, notice=None) -> int:
     try:
         helper = _start_helper(solvers) if threads() > 1 and _cache_is_cold() else None
         if helper is not None:
-            # two processes share the first compile: the helper the swept clamp and the coupling
-            # (half the work), which it leaves in the cache for this one to load, this one the rest
+            # two processes share the first compile: the helper the swept clamp, the coupling and
+            # the polygons' edge burial (half the work), which it leaves in the cache for this one
+            # to load, this one the rest
             _compile(solvers, "rest")
             helped = _helper_result(helper)
         _compile(solvers)
