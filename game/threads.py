@@ -52,7 +52,7 @@ _sync = np.zeros(ABORT + _LINE, dtype=np.int64)
 # with more threads than cores a waiting thread must let the one it waits for run
 POLLS = 256
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
-_sched_yield = types.ExternalFunction("sched_yield", types.int32())
+_POSIX = os.name == "posix"
 
 
 @intrinsic
@@ -95,6 +95,19 @@ def _pause(typingctx):
     return types.void(), codegen
 
 
+@intrinsic
+def _yield(typingctx):
+    """Give the processor to another runnable thread (``sched_yield``; nothing where there is none)."""
+
+    def codegen(context, builder, signature, args):
+        if _POSIX:
+            call = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(32), []), "sched_yield")
+            builder.call(call, [])
+        return context.get_dummy_value()
+
+    return types.void(), codegen
+
+
 @numba.njit(cache=True, nogil=True)
 def rendezvous(sync, thread, parts):
     """Wait until every one of the ``parts`` threads of a :func:`cooperate` call has reached as
@@ -111,7 +124,7 @@ def rendezvous(sync, thread, parts):
             polls += 1
             if polls == POLLS:
                 polls = 0
-                _sched_yield()
+                _yield()
     return _load_acquire(sync, ABORT) != 0
 
 
