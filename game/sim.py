@@ -949,8 +949,9 @@ def _compile(solvers, part: str = "all") -> None:
     coupling's and the escape count's (``sweep``: the scene is built, its particles swept, coupled
     and counted once), or the ``rest`` (the steps and the summary with those left out).
 
-    The ``rest`` part's scene has no polygon (round bodies): the same kernel signatures (an empty
-    vertex array has the type of a full one) without the polygons' edge burial, which the
+    The ``rest`` part's scene has no polygon (round bodies, an open world: a closed world's walls
+    are polygons): the same kernel signatures (an empty vertex array has the type of a full one)
+    without the polygons' edge burial, which the
     ``sweep`` part compiles (the ``rest``, with the solvers' pass sequences, is the longer of the
     two); both processes had compiled it (1.3 s each)."""
     from game.level import parse_level
