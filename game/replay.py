@@ -344,6 +344,40 @@ def replay_text(data: dict) -> str:
     return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
+# A won replay is best saved once its goals have stopped moving: ended while a goal still fills,
+# its outcome on another processor (whose last bits differ) can miss the check's 0.02.
+SETTLE_BAND = 0.006  # each goal's fraction stays within this ...
+SETTLE_SECONDS = 0.5  # ... over this much simulated time
+SETTLE_LIMIT_SECONDS = 10.0  # and the wait for it ends this long after the win in any case
+
+
+class GoalWatch:
+    """Says when the goals have settled: every goal's fraction within :data:`SETTLE_BAND` over the
+    last :data:`SETTLE_SECONDS`, given one :meth:`add` per step.
+
+    >>> watch = GoalWatch(0.25)
+    >>> for fraction in (0.3, 0.5, 0.502, 0.503):
+    ...     watch.add([{"fraction": fraction}])
+    >>> watch.settled
+    True
+    """
+
+    def __init__(self, dt: float):
+        self.window = max(1, int(round(SETTLE_SECONDS / dt)))
+        self.history: list[tuple[float, ...]] = []
+
+    def add(self, goals: list[dict]) -> None:
+        """The goal report of one more step (``Simulation.goal_report()``)."""
+        self.history.append(tuple(float(g["fraction"]) for g in goals))
+        del self.history[:-(self.window + 1)]
+
+    @property
+    def settled(self) -> bool:
+        if len(self.history) <= self.window:
+            return False
+        return all(max(column) - min(column) < SETTLE_BAND for column in zip(*self.history))
+
+
 def expected_outcome(sim) -> dict:
     return {
         "state_hash": sim.state_hash(),

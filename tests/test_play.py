@@ -21,7 +21,7 @@ from game.app.result_view import ResultView  # noqa: E402
 from game.app.select_view import ROW_FILL, ROW_SELECTED, LevelSelectView  # noqa: E402
 from game.cli import main  # noqa: E402
 from game.level import load_level  # noqa: E402
-from game.replay import Recorder, load_replay, simulate  # noqa: E402
+from game.replay import SETTLE_LIMIT_SECONDS, GoalWatch, Recorder, load_replay, simulate  # noqa: E402
 from game.sim import Simulation  # noqa: E402
 
 WINDOW = (640, 400)
@@ -230,9 +230,11 @@ def test_a_won_level_records_its_replay_and_best_result_then_shows_the_result(wi
     send(window, "on_key_press", arcade.key.R, 0)
     assert view.recorder is not None and "REC" in view._state()[0]
     frames(view, 1)
-    assert view.sim.won and view.saved_replay == str(tmp_path / "replays" / "01-full-1.json")
-    send(window, "on_key_press", arcade.key.SPACE, 0)  # paused, the win still leads on
+    # won at once, while the water still moves: the recording goes on until it settles
+    assert view.sim.won and view.saved_replay is None and "settles" in view.message
+    send(window, "on_key_press", arcade.key.SPACE, 0)  # paused, the win still leads on, saved as it stands
     view.on_update(WIN_LINGER_SECONDS + 0.1)
+    assert view.saved_replay == str(tmp_path / "replays" / "01-full-1.json")
     result = window.current_view
     assert isinstance(result, ResultView) and result.won and result.next_path == other
     result.on_draw()
@@ -243,6 +245,30 @@ def test_a_won_level_records_its_replay_and_best_result_then_shows_the_result(wi
     assert replay.expect["won"] and simulate(replay, load_level(level)).won
     send(window, "on_key_press", arcade.key.ENTER, 0)
     assert isinstance(window.current_view, PlayView) and window.current_view.level_path == other
+
+
+def test_a_won_recording_is_saved_once_its_goals_have_settled(window, write_level, tmp_path, progress):
+    level = write_level(WON_AT_ONCE, "01-full.json")
+    view = PlayView(level, window=window, progress=progress)
+    window.show_view(view)
+    send(window, "on_key_press", arcade.key.R, 0)
+    frames(view, 1)
+    won_step = view.sim.won_step
+    assert view.sim.won and view.saved_replay is None
+    for _ in range(int(SETTLE_LIMIT_SECONDS * 60) + 10):
+        if view.saved_replay is not None:
+            break
+        frames(view, 1)
+    assert view.saved_replay is not None and isinstance(window.current_view, PlayView)  # the result waited
+    replay = load_replay(view.saved_replay)
+    assert replay.steps >= won_step + GoalWatch(replay.dt).window  # at least half a second on
+    # played again from its inputs, its goals had held still for the last half second
+    watch = GoalWatch(replay.dt)
+    sim = simulate(replay, load_level(level), on_step=lambda s: watch.add(s.goal_report()))
+    assert sim.won and watch.settled and sim.step_count == replay.steps
+    assert abs(sim.goal_report()[0]["fraction"] - replay.expect["goals"]["all"]) < 1e-12
+    view.on_update(WIN_LINGER_SECONDS + 0.1)
+    assert isinstance(window.current_view, ResultView)
 
 
 def test_running_out_of_time_is_a_loss_and_keeps_the_closest_score(window, write_level, progress):

@@ -56,3 +56,24 @@ def test_bad_replays_give_one_line_and_exit_2(tmp_path, write_level):
     assert proc.returncode == 2 and "not valid JSON" in proc.stderr
     proc = run_cli("run", level, "--replay", tmp_path / "missing.json")
     assert proc.returncode == 2 and "no such file" in proc.stderr
+
+
+def test_goals_settle_only_once_every_goal_has_held_still_for_half_a_second():
+    import doctest
+
+    import game.replay
+    from game.replay import SETTLE_BAND, GoalWatch
+
+    result = doctest.testmod(game.replay)
+    assert result.attempted > 0 and result.failed == 0
+    watch = GoalWatch(1.0 / 120.0)
+    for k in range(watch.window):
+        watch.add([{"fraction": 0.5}, {"fraction": 0.2 + 0.001 * k}])  # the second still fills
+    assert not watch.settled  # not yet half a second of history
+    watch.add([{"fraction": 0.5}, {"fraction": 0.2 + 0.001 * watch.window}])
+    assert not watch.settled  # 0.06 over the window: still moving
+    for _ in range(watch.window + 1):
+        watch.add([{"fraction": 0.5}, {"fraction": 0.3}])
+    assert watch.settled
+    watch.add([{"fraction": 0.5 + 2 * SETTLE_BAND}, {"fraction": 0.3}])
+    assert not watch.settled

@@ -24,7 +24,7 @@ from game.app.hud import FONT, GOOD, RECORD, TEXT, WARN, Hud, Smoothed
 from game.level import load_level
 from game.render.camera import Camera
 from game.render.scene import SceneRenderer
-from game.replay import Recorder, ReplayError, next_replay_path
+from game.replay import SETTLE_LIMIT_SECONDS, GoalWatch, Recorder, ReplayError, next_replay_path
 from game.sim import Simulation
 
 STEP_BUDGET_SECONDS = 1.0 / 30.0  # wall time a frame may spend stepping before it drops steps
@@ -60,6 +60,8 @@ class PlayView(arcade.View):
     # -- the level ------------------------------------------------------------------------
     def restart(self, record: bool) -> None:
         """Start the level afresh; with ``record``, every input from now on goes into a replay."""
+        if getattr(self, "settling", None) is not None:
+            self._save_replay()  # a won recording still settling is kept as it stands
         dt = self.replay.dt if self.replay is not None else None
         self.sim = Simulation(self.level, dt=dt)
         if self.scene is None:
@@ -75,6 +77,8 @@ class PlayView(arcade.View):
         self.sent_pointer: tuple[float, float] | None = None  # the grip's last target
         self.won_for: float | None = None  # wall seconds since the level was won
         self.saved_replay: str | None = None
+        # a won recording is saved once its goals have settled (GoalWatch), watched from the win on
+        self.settling: GoalWatch | None = None
         self.improved = False
         self.ended = False
 
@@ -100,6 +104,8 @@ class PlayView(arcade.View):
             if not self._step():
                 break
             done += 1
+            if self.settling is not None:
+                self.settling.add(self.sim.goal_report())
         self.sim_ms.add(1000.0 * (time.perf_counter() - start))
         if delta_time > 0 and not self.clock.paused:
             self.rate.add(done * self.sim.dt / delta_time)
@@ -130,10 +136,19 @@ class PlayView(arcade.View):
             self.won_for = 0.0
             self._record_result(won=True)
             if self.recorder is not None:
-                self._save_replay()
+                self.settling = GoalWatch(sim.dt)
+                self._say("goal reached: recording on until the water settles", RECORD)
         if self.won_for is not None:
             self.won_for += delta_time
+            if self.settling is not None and (
+                    self.settling.settled or sim.time >= sim.duration
+                    or (sim.step_count - (sim.won_step or sim.step_count)) * sim.dt >= SETTLE_LIMIT_SECONDS):
+                self._save_replay()
             if self.won_for >= WIN_LINGER_SECONDS:
+                if self.settling is not None and not self.clock.paused:
+                    return  # the result screen waits for the recording to settle
+                if self.settling is not None:
+                    self._save_replay()  # paused: saved as it stands
                 self._finish(won=True)
         elif sim.goals and sim.time >= sim.duration:
             self._record_result(won=False)
@@ -147,6 +162,9 @@ class PlayView(arcade.View):
         self.improved = self.progress.record(self.level_path, won=won, goals=sim.goal_report(), seconds=seconds)
 
     def _save_replay(self) -> None:
+        self.settling = None
+        if self.recorder is None:
+            return
         try:
             path = self.recorder.save(self.sim, next_replay_path(str(self.level_path)))
         except (ReplayError, OSError) as err:
@@ -238,6 +256,7 @@ class PlayView(arcade.View):
         elif self.recorder is not None:
             self.sim.recorder = None
             self.recorder = None
+            self.settling = None
             self._say("recording stopped, nothing saved", WARN)
         elif not self.level.path:
             self._say("only a level file can be recorded", WARN)
@@ -248,6 +267,8 @@ class PlayView(arcade.View):
     def back_to_levels(self, message: str = "") -> None:
         from game.app.select_view import LevelSelectView
 
+        if self.settling is not None:
+            self._save_replay()  # a won recording still settling is kept as it stands
         paths = self.campaign or [self.level_path]
         selected = paths.index(self.level_path) if self.level_path in paths else 0
         self.window.show_view(LevelSelectView(paths, self.progress, selected=selected, message=message))
