@@ -709,8 +709,6 @@ class Simulation:
         p = self.particles
         n = p.count
         runaway = self.runaway if self.level.world.bounds == "closed" else 0
-        if n == 0:
-            return runaway
         c = self.colliders
         out = 0
         if self.level.world.bounds == "closed":
