@@ -454,8 +454,8 @@ class Simulation:
     def _sweep(self, position, previous, n, body_previous, body_current, hit_body, hit_move) -> None:
         """The swept clamp of the moves ``previous -> position`` of ``n`` particles (step 7)."""
         c = self.colliders
-        sweep_particles(
-            position, previous, n, self.particle_radius, SKIN, self.params["friction"],
+        split(
+            sweep_particles, n, position, previous, self.particle_radius, SKIN, self.params["friction"],
             c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.friction,
             c.elasticity, c.cell_start, c.cell_shapes, c.static_box, c.origin[0], c.origin[1], 1.0 / c.cell_size,
             c.nx, c.ny, c.moving, body_previous, body_current, hit_body, hit_move,
@@ -876,9 +876,9 @@ def warm_up(solvers=None, notice=None) -> int:
     try:
         helper = _start_helper(solvers) if threads() > 1 and _cache_is_cold() else None
         if helper is not None:
-            # two processes share the first compile: the helper the swept clamp, the coupling and
-            # the polygons' edge burial (half the work), which it leaves in the cache for this one
-            # to load, this one the rest
+            # two processes share the first compile: the helper the swept clamp, the coupling, the
+            # contact search and the polygons' edge burial (half the work), which it leaves in the
+            # cache for this one to load, this one the rest
             _compile(solvers, "rest")
             helped = _helper_result(helper)
         _compile(solvers)
@@ -910,7 +910,8 @@ print(json.dumps({{"compiled": _compiled_count()}}))
 
 
 def _start_helper(solvers):
-    """A second process compiling the swept clamp's and the coupling's kernels into numba's cache."""
+    """A second process compiling the swept clamp's, the coupling's and the contact search's
+    kernels into numba's cache (:func:`_compile`'s ``sweep`` part)."""
     import os
     import subprocess
     import sys
@@ -944,8 +945,10 @@ def _compiled_count() -> int:
 
 def _compile(solvers, part: str = "all") -> None:
     """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, only the swept clamp's, the
-    coupling's and the escape count's (``sweep``: the scene is built, its particles swept, coupled
-    and counted once), or the ``rest`` (the steps and the summary with those left out).
+    coupling's, the contact search's and the escape count's (``sweep``: the scene is built, its
+    particles swept, coupled, their contacts found and counted once), or the ``rest`` (the steps
+    and the summary with those left out). The contact search shares its distance functions with the
+    clamp's push-out.
 
     The ``rest`` part's scene has no polygon (round bodies, an open world: a closed world's walls
     are polygons): the same kernel signatures (an empty vertex array has the type of a full one)
@@ -981,10 +984,11 @@ def _compile(solvers, part: str = "all") -> None:
             sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                        sim.hit_move)
             sim._couple(p.count, sim.dt, sim.body_current, sim.keep)
+            sim._contacts(p.count, sim.body_current)
             sim.escaped()
             continue
         if part == "rest":
-            sim._sweep = sim._couple = lambda *args: None
+            sim._sweep = sim._couple = sim._contacts = lambda *args: None
             sim.escaped = lambda: 0
         sim.run(2 * sim.dt)
         sim.summary()

@@ -7,9 +7,9 @@ writes only its own slots and reads what no range writes (the kernels gather), s
 is the same bits for any thread count.
 
 The kernels are plain loops, not numba ``prange`` loops: numba's parallel transform made a cold
-start compile for 34 s instead of 21 s. One kernel stays a ``prange`` loop on numba's own
-threads, the swept clamp (:func:`game.physics.sweep.sweep_particles`): compiled as a plain loop it
-ran at half the speed (docs/performance.md).
+start compile for 34 s instead of 21 s. The swept clamp (:func:`game.physics.sweep.sweep_particles`)
+was the last ``prange`` loop: as a plain loop it had run at half the speed until it was compiled
+without numba's reference counting (docs/performance.md).
 
 A sequence of passes that would each be a :func:`split` (a solver's iterations, whose every pass
 reads what the one before wrote for the neighbours) runs as one :func:`cooperate` call instead:

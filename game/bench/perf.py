@@ -114,13 +114,13 @@ class PhaseTimer:
     @contextmanager
     def active(self):
         sim, mod = self.sim, self._module
-        patches = [(mod, "sweep_particles", "sweep"), (mod, "body_impulses", "coupling")]
+        patches = [(mod, "body_impulses", "coupling")]
         for owner, name, phase in patches:
             self._saved[(id(owner), name)] = (owner, name, getattr(owner, name))
             setattr(owner, name, self._wrap(phase, getattr(owner, name)))
-        # the contact search runs through the thread split: time the whole split
+        # the contact search and the sweep run through the thread split: time the whole split
         split = mod.split
-        kernels = {mod.find_contacts: self._wrap("contacts", split)}
+        kernels = {mod.find_contacts: self._wrap("contacts", split), mod.sweep_particles: self._wrap("sweep", split)}
 
         def timed_split(kernel, *args):
             return kernels.get(kernel, split)(kernel, *args)

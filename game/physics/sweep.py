@@ -530,18 +530,23 @@ def nothing_near(sx, sy, ex, ey, grow, static_box, cell_start, cell_shapes, orig
     return True
 
 
-@nb.njit(parallel=True, cache=True)
-def sweep_particles(position, previous, count, particle_radius, skin, fluid_friction,
+# compiled without numba's reference counting: the arrays handed to the inlined skip test
+# (nothing_near) were otherwise counted up and down, atomically, for every particle, which made
+# this loop 2.2 times slower than numba's parallel transform of it (whose loop body is compiled
+# without the counts); it allocates nothing, so nothing needs counting
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def sweep_particles(start, stop, position, previous, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
                     cell_start, cell_shapes, static_box, origin_x, origin_y, inv_cell, gnx, gny, moving,
                     body_previous, body_current, hit_body, hit_move):
-    """Clamp every particle's move previous -> position against the colliders (step 7).
+    """Clamp the move previous -> position of every particle in ``[start, stop)`` against the
+    colliders (step 7; run over all of them by :func:`game.threads.split`).
 
     ``hit_body[i]`` gets the moving body whose surface stopped the particle (-1: none or a
     static one) and ``hit_move[i]`` what the clamp took off the particle's move (m), so the
     coupling can give the body the opposite impulse where the particle ends (its new position).
     """
-    for i in nb.prange(count):
+    for i in range(start, stop):
         sx = previous[i, 0]
         sy = previous[i, 1]
         ex = position[i, 0]
