@@ -54,7 +54,7 @@ def rotate(px, py, angle):
     return c * px - s * py, s * px + c * py
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def ray_circle(sx, sy, dx, dy, cx, cy, radius):
     """Entering hit of ``s + t d`` (t in [0, 1]) with a circle: (t, nx, ny); t = NO_HIT if none."""
     fx = sx - cx
@@ -82,7 +82,7 @@ def ray_circle(sx, sy, dx, dy, cx, cy, radius):
     return t, nx / norm, ny / norm
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def ray_capsule(sx, sy, dx, dy, ax, ay, bx, by, radius):
     """Entering hit of ``s + t d`` with the capsule around segment a-b: (t, nx, ny)."""
     ex = bx - ax
@@ -117,7 +117,7 @@ def ray_capsule(sx, sy, dx, dy, ax, ay, bx, by, radius):
     return best_t, best_nx, best_ny
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def distance_segment(px, py, ax, ay, bx, by):
     """Distance from p to segment a-b and the unit direction from the segment to p."""
     ex = bx - ax
@@ -141,7 +141,7 @@ def distance_segment(px, py, ax, ay, bx, by):
     return 0.0, 0.0, 1.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Signed distance from p (in the shape's frame) to shape k's surface, and the outward normal.
 
@@ -281,7 +281,7 @@ def box_gap(k, px, py, kind, radius, a, b):
     return max(gx, gy, 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny).
 
@@ -316,7 +316,7 @@ def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_star
     return best_t, best_nx, best_ny
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
                  body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
                  body_previous, body_current):
@@ -391,7 +391,7 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
     return best_t, best_cx, best_cy, best_nx, best_ny, best_k
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                     cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """The collider p overlaps most (distance below ``grow``): (distance, nx, ny, shape) or shape -1."""
@@ -426,7 +426,7 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
     return best_d, best_nx, best_ny, best_k
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
     """Distance from the shape frame's origin to the farthest point of shape k."""
     if kind[k] == CIRCLE:
@@ -439,7 +439,7 @@ def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
     return far + radius[k]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
               outer, body, body_current):
     """Move p (world) out of moving shape k along the shape's surface: back the way the particle
@@ -530,10 +530,10 @@ def nothing_near(sx, sy, ex, ey, grow, static_box, cell_start, cell_shapes, orig
     return True
 
 
-# compiled without numba's reference counting: the arrays handed to the inlined skip test
-# (nothing_near) were otherwise counted up and down, atomically, for every particle, which made
-# this loop 2.2 times slower than numba's parallel transform of it (whose loop body is compiled
-# without the counts); it allocates nothing, so nothing needs counting
+# compiled without numba's reference counting (``_nrt=False``, as every function here that
+# allocates nothing): the arrays handed to the inlined skip test (nothing_near) were otherwise
+# counted up and down, atomically, for every particle, which made this loop 2.2 times slower than
+# numba's parallel transform of it (whose loop body is compiled without the counts)
 @nb.njit(cache=True, nogil=True, _nrt=False)
 def sweep_particles(start, stop, position, previous, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
@@ -664,7 +664,7 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
         hit_move[i, 1] = target_y - fixed_y
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, _nrt=False)
 def find_contacts(start, stop, position, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                   group, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
                   contact_count, contact_distance, contact_normal, contact_owner, contact_point):
