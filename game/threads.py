@@ -18,7 +18,7 @@ each thread runs the whole sequence over its range and waits for the others betw
 one per pass.
 
 The thread count is numba's setting (``NUMBA_NUM_THREADS``, by default the number of cores)
-unless :func:`set_threads` changed it, for both pools.
+unless :func:`set_threads` changed it (which sets numba's own as well, for any parallel code).
 """
 
 from __future__ import annotations
