@@ -50,6 +50,8 @@ class PlayView(arcade.View):
         self.sim_ms = Smoothed()
         self.rate = Smoothed()  # simulated seconds per wall second
         self.scene: SceneRenderer | None = None
+        # a won recording is saved once its goals have settled (GoalWatch), watched from the win on
+        self.settling: GoalWatch | None = None
         self.message = ""
         self.message_color = GOOD
         self.speed = 1.0
@@ -60,8 +62,7 @@ class PlayView(arcade.View):
     # -- the level ------------------------------------------------------------------------
     def restart(self, record: bool) -> None:
         """Start the level afresh; with ``record``, every input from now on goes into a replay."""
-        if getattr(self, "settling", None) is not None:
-            self._save_replay()  # a won recording still settling is kept as it stands
+        self._keep_settling_replay()
         dt = self.replay.dt if self.replay is not None else None
         self.sim = Simulation(self.level, dt=dt)
         if self.scene is None:
@@ -77,8 +78,7 @@ class PlayView(arcade.View):
         self.sent_pointer: tuple[float, float] | None = None  # the grip's last target
         self.won_for: float | None = None  # wall seconds since the level was won
         self.saved_replay: str | None = None
-        # a won recording is saved once its goals have settled (GoalWatch), watched from the win on
-        self.settling: GoalWatch | None = None
+        self.settling = None
         self.improved = False
         self.ended = False
 
@@ -140,15 +140,12 @@ class PlayView(arcade.View):
                 self._say("goal reached: recording on until the water settles", RECORD)
         if self.won_for is not None:
             self.won_for += delta_time
+            lingered = self.won_for >= WIN_LINGER_SECONDS
             if self.settling is not None and (
-                    self.settling.settled or sim.time >= sim.duration
+                    self.settling.settled or sim.time >= sim.duration or (lingered and self.clock.paused)
                     or (sim.step_count - (sim.won_step or sim.step_count)) * sim.dt >= SETTLE_LIMIT_SECONDS):
-                self._save_replay()
-            if self.won_for >= WIN_LINGER_SECONDS:
-                if self.settling is not None and not self.clock.paused:
-                    return  # the result screen waits for the recording to settle
-                if self.settling is not None:
-                    self._save_replay()  # paused: saved as it stands
+                self._save_replay()  # settled, out of time, or paused (saved as it stands)
+            if lingered and self.settling is None:  # the result screen waits for the recording to settle
                 self._finish(won=True)
         elif sim.goals and sim.time >= sim.duration:
             self._record_result(won=False)
@@ -160,6 +157,11 @@ class PlayView(arcade.View):
         sim = self.sim
         seconds = (sim.won_step or sim.step_count) * sim.dt if won else sim.time
         self.improved = self.progress.record(self.level_path, won=won, goals=sim.goal_report(), seconds=seconds)
+
+    def _keep_settling_replay(self) -> None:
+        """A won recording still settling is saved as it stands (the level is left or restarted)."""
+        if self.settling is not None:
+            self._save_replay()
 
     def _save_replay(self) -> None:
         self.settling = None
@@ -267,8 +269,7 @@ class PlayView(arcade.View):
     def back_to_levels(self, message: str = "") -> None:
         from game.app.select_view import LevelSelectView
 
-        if self.settling is not None:
-            self._save_replay()  # a won recording still settling is kept as it stands
+        self._keep_settling_replay()
         paths = self.campaign or [self.level_path]
         selected = paths.index(self.level_path) if self.level_path in paths else 0
         self.window.show_view(LevelSelectView(paths, self.progress, selected=selected, message=message))
