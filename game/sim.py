@@ -952,9 +952,9 @@ def _compile(solvers, part: str = "all") -> None:
 
     The ``rest`` part's scene has no polygon (round bodies, an open world: a closed world's walls
     are polygons): the same kernel signatures (an empty vertex array has the type of a full one)
-    without the polygons' edge burial, which the
-    ``sweep`` part compiles (the ``rest``, with the solvers' pass sequences, is the longer of the
-    two); both processes had compiled it (1.3 s each)."""
+    without the polygons' edge burial, which the ``sweep`` part compiles (the ``rest``, with the
+    solvers' pass sequences, is the longer of the two); both processes had compiled it (1.3 s
+    each)."""
     from game.level import parse_level
 
     polygons = part != "rest"
