@@ -52,7 +52,6 @@ from game.fluid.kernels import (
     density_errors,
     pair_direction,
     row_range,
-    xsph_smoothing,
 )
 from game.threads import cooperate, rendezvous
 
@@ -264,71 +263,85 @@ def start_substep(start, stop, position, xs, ys, budget, allowance, contact_push
 
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
-def viscosity_impulses(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius,
-                       dt, sigma, beta, pair_limit, new_velocity, awake):
-    """Pairwise viscosity impulses (algorithm 5), gathered: each particle sums its half of every
-    approaching pair. Branch-free like :func:`compute_densities`: a receding pair, a candidate
-    beyond the radius and the particle itself weigh zero; a pair at the very same point has no
-    direction and gives nothing."""
+def velocity_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, dt, sigma,
+                       beta, pair_limit, xsph, new_velocity, awake):
+    """The velocity passes in one gather over the velocities the step left: the pairwise
+    viscosity impulses (algorithm 5; each particle sums its half of every approaching pair, awake
+    particles only) plus XSPH smoothing (Monaghan 1989: ``v_i += c sum_j w_ij (v_j - v_i) /
+    sum_j w_ij`` with w = (1 - q)^2, ``c = xsph``), both read from the same velocities.
+
+    Branch-free like :func:`compute_densities`: a receding pair, a candidate beyond the radius and
+    the particle itself weigh zero in the impulses (a pair at the very same point has no direction
+    and gives nothing); the particle's own XSPH weight of one is taken off the sum. XSPH's
+    normalisation keeps it stable for any c in [0, 1], at the price of exact momentum conservation
+    (each particle divides by its own weight sum)."""
     h = kernel_radius
     inv_h = 1.0 / h
+    smooth = xsph > 0.0
     for i in range(INDEX(start), INDEX(stop)):
         vx = vxs[i]
         vy = vys[i]
+        awake_i = awake[i]
+        if not (awake_i or smooth):
+            new_velocity[i, 0] = vx
+            new_velocity[i, 1] = vy
+            continue
+        pair_dt = dt if awake_i else 0.0  # a sleeping particle is only smoothed
+        xi = xs[i]
+        yi = ys[i]
         ax = 0.0
         ay = 0.0
-        if awake[i]:
-            xi = xs[i]
-            yi = ys[i]
-            cell = particle_cell[i]
-            for dy in range(-1, 2):
-                lo, hi = row_range(cell_start, nx, ny, cell, dy)
-                for j in range(lo, hi):
-                    rx = xs[j] - xi
-                    ry = ys[j] - yi
-                    r = math.sqrt(rx * rx + ry * ry)
-                    inv_r = 1.0 / max(r, COINCIDENT)
-                    w = max(1.0 - r * inv_h, 0.0)
-                    # inward radial velocity of the pair (positive: approaching)
-                    u = max(((vx - vxs[j]) * rx + (vy - vys[j]) * ry) * inv_r, 0.0)
-                    factor = min(dt * w * (sigma + beta * u), pair_limit)
-                    impulse = 0.5 * factor * u * inv_r
-                    ax -= impulse * rx
-                    ay -= impulse * ry
-        new_velocity[i, 0] = vx + ax
-        new_velocity[i, 1] = vy + ay
+        sx = 0.0
+        sy = 0.0
+        total = -1.0  # the particle itself weighs (1 - 0)^2 = 1
+        cell = particle_cell[i]
+        for dy in range(-1, 2):
+            lo, hi = row_range(cell_start, nx, ny, cell, dy)
+            for j in range(lo, hi):
+                rx = xs[j] - xi
+                ry = ys[j] - yi
+                r = math.sqrt(rx * rx + ry * ry)
+                inv_r = 1.0 / max(r, COINCIDENT)
+                w = max(1.0 - r * inv_h, 0.0)
+                ux = vx - vxs[j]
+                uy = vy - vys[j]
+                # inward radial velocity of the pair (positive: approaching)
+                u = max((ux * rx + uy * ry) * inv_r, 0.0)
+                factor = min(pair_dt * w * (sigma + beta * u), pair_limit)
+                impulse = 0.5 * factor * u * inv_r
+                ax -= impulse * rx
+                ay -= impulse * ry
+                if smooth:  # loop-invariant: the loop is compiled once with the sums, once without
+                    w *= w
+                    sx -= w * ux
+                    sy -= w * uy
+                    total += w
+        vx += ax
+        vy += ay
+        if smooth and total > 0.0:
+            vx += xsph * sx / total
+            vy += xsph * sy / total
+        new_velocity[i, 0] = vx
+        new_velocity[i, 1] = vy
 
 
 @nb.njit(cache=True, nogil=True)
 def velocity_passes(start, stop, thread, parts, sync, position, velocity, xs, ys, vxs, vys, particle_cell,
-                    cell_start, nx, ny, kernel_radius, dt, viscosity, sigma, beta, pair_limit, xsph, new_velocity,
-                    awake):
-    """Pairwise viscosity impulses (:func:`viscosity_impulses`, when ``viscosity``), then XSPH
-    (:func:`~game.fluid.kernels.xsph_smoothing`, when ``xsph`` > 0) on the velocities, each
-    reading the velocities the one before left, as one :func:`~game.threads.cooperate` call
-    (shared by both solvers; ``vxs``, ``vys`` and ``new_velocity`` are work columns)."""
+                    cell_start, nx, ny, kernel_radius, dt, sigma, beta, pair_limit, xsph, new_velocity, awake):
+    """:func:`velocity_smoothing` as one :func:`~game.threads.cooperate` call: the coordinate and
+    velocity columns, the pass, the new velocities written back (shared by both solvers; ``vxs``,
+    ``vys`` and ``new_velocity`` are work columns)."""
     columns(start, stop, position, xs, ys)
     columns(start, stop, velocity, vxs, vys)
     if rendezvous(sync, thread, parts):
         return
-    if viscosity:
-        viscosity_impulses(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, dt,
-                           sigma, beta, pair_limit, new_velocity, awake)
-        if rendezvous(sync, thread, parts):
-            return
-        for i in range(start, stop):
-            velocity[i, 0] = vxs[i] = new_velocity[i, 0]
-            velocity[i, 1] = vys[i] = new_velocity[i, 1]
-        if rendezvous(sync, thread, parts):
-            return
-    if xsph > 0.0:
-        xsph_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, xsph,
-                       new_velocity)
-        if rendezvous(sync, thread, parts):
-            return
-        for i in range(start, stop):
-            velocity[i, 0] = new_velocity[i, 0]
-            velocity[i, 1] = new_velocity[i, 1]
+    velocity_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, dt, sigma,
+                       beta, pair_limit, xsph, new_velocity, awake)
+    if rendezvous(sync, thread, parts):
+        return
+    for i in range(start, stop):
+        velocity[i, 0] = new_velocity[i, 0]
+        velocity[i, 1] = new_velocity[i, 1]
 
 
 def smooth_velocities(particles, grid, solver, dt: float, awake) -> None:
@@ -339,7 +352,7 @@ def smooth_velocities(particles, grid, solver, dt: float, awake) -> None:
     cooperate(
         velocity_passes, particles.count, particles.position, particles.velocity, solver.xs, solver.ys, solver.vxs,
         solver.vys, grid.particle_cell, grid.cell_start, grid.nx, grid.ny, solver.kernel_radius, dt,
-        solver.has_viscosity, solver.sigma, solver.beta, solver.pair_limit, solver.xsph, solver.new_velocity, awake,
+        solver.sigma, solver.beta, solver.pair_limit, solver.xsph, solver.new_velocity, awake,
     )
 
 

@@ -98,46 +98,6 @@ def capped_move(dx, dy, max_move, budget, i):
     return dx * scale, dy * scale, scale
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FAST)
-def xsph_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, strength,
-                   new_velocity):
-    """XSPH (Monaghan 1989): each velocity moves ``strength`` of the way toward its neighbours'
-    kernel-weighted mean, ``v_i += c sum_j w_ij (v_j - v_i) / sum_j w_ij`` with w = (1 - q)^2.
-    It damps particle-scale noise; the normalisation makes it stable for any c in [0, 1], at the
-    price of exact momentum conservation (each particle divides by its own weight sum).
-
-    Branch-free over the position and velocity columns like the solvers' passes: a candidate
-    beyond the kernel radius weighs zero, the particle itself adds nothing to the sums but its
-    weight of one, which is taken off."""
-    h = kernel_radius
-    inv_h = 1.0 / h
-    for i in range(INDEX(start), INDEX(stop)):
-        xi = xs[i]
-        yi = ys[i]
-        vx = vxs[i]
-        vy = vys[i]
-        sx = 0.0
-        sy = 0.0
-        total = -1.0  # the particle itself weighs (1 - 0)^2 = 1
-        cell = particle_cell[i]
-        for dy in range(-1, 2):
-            lo, hi = row_range(cell_start, nx, ny, cell, dy)
-            for j in range(lo, hi):
-                rx = xs[j] - xi
-                ry = ys[j] - yi
-                w = max(1.0 - math.sqrt(rx * rx + ry * ry) * inv_h, 0.0)
-                w *= w
-                sx += w * (vxs[j] - vx)
-                sy += w * (vys[j] - vy)
-                total += w
-        if total > 0.0:
-            new_velocity[i, 0] = vx + strength * sx / total
-            new_velocity[i, 1] = vy + strength * sy / total
-        else:
-            new_velocity[i, 0] = vx
-            new_velocity[i, 1] = vy
-
-
 @nb.njit(cache=True)
 def density_errors(density, count, rest_density, active):
     """(largest, mean absolute) relative deviation rho / rho_0 - 1 over the active particles, in a
