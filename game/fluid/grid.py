@@ -1,4 +1,4 @@
-"""Uniform neighbour grid of cell size h, built by counting sort.
+"""Uniform neighbour grid of cells h high and h / COLUMNS wide, built by counting sort.
 
 After :meth:`Grid.sort` the particle arrays are permuted into cell order, row by row, and
 within a cell by particle id. That order is canonical: it depends only on where the
@@ -6,8 +6,9 @@ particles are and which ids they carry, never on the order the arrays had before
 every neighbour sum adds the same numbers in the same order and the state is bit-for-bit
 independent of how slots were arranged. It also keeps neighbours close in memory.
 
-A particle's neighbours are the particles of the 3 x 3 cells around its own; the three
-cells of a row are contiguous in the sorted arrays, so a kernel visits three index ranges.
+A particle's neighbours are the particles of the cells within ``COLUMNS`` left and right of its own,
+in its row and the rows above and below (:func:`game.fluid.kernels.row_range`); the cells of a row
+are contiguous in the sorted arrays, so a kernel visits three index ranges.
 """
 
 from __future__ import annotations
@@ -15,14 +16,14 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from game.fluid.kernels import assign_cells
+from game.fluid.kernels import COLUMNS, assign_cells
 
 
 @nb.njit(cache=True)
-def cell_of(px, py, origin_x, origin_y, inv_cell, nx, ny):
+def cell_of(px, py, origin_x, origin_y, inv_width, inv_height, nx, ny):
     """Cell coordinates of a point, clamped into the grid."""
-    cx = int(np.floor((px - origin_x) * inv_cell))
-    cy = int(np.floor((py - origin_y) * inv_cell))
+    cx = int(np.floor((px - origin_x) * inv_width))
+    cy = int(np.floor((py - origin_y) * inv_height))
     if cx < 0:
         cx = 0
     elif cx >= nx:
@@ -35,7 +36,7 @@ def cell_of(px, py, origin_x, origin_y, inv_cell, nx, ny):
 
 
 @nb.njit(cache=True)
-def counting_sort(position, ids, count, origin_x, origin_y, inv_cell, nx, ny, cell_start, order, cell):
+def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_height, nx, ny, cell_start, order, cell):
     """Fill ``cell_start`` (ncells + 1) and ``order`` (slot of the k-th particle in cell order).
 
     Stable counting sort by cell, then an insertion sort by id inside each cell (cells hold a
@@ -45,7 +46,7 @@ def counting_sort(position, ids, count, origin_x, origin_y, inv_cell, nx, ny, ce
     for c in range(ncells + 1):
         cell_start[c] = 0
     for i in range(count):
-        cx, cy = cell_of(position[i, 0], position[i, 1], origin_x, origin_y, inv_cell, nx, ny)
+        cx, cy = cell_of(position[i, 0], position[i, 1], origin_x, origin_y, inv_width, inv_height, nx, ny)
         c = cy * nx + cx
         cell[i] = c
         cell_start[c + 1] += 1
@@ -91,13 +92,16 @@ def gather_values(source, order, count, scratch):
 
 
 class Grid:
-    """A uniform grid over a rectangle (the world plus a margin) with cells of size ``cell_size``."""
+    """A uniform grid over a rectangle (the world plus a margin) with cells ``cell_size`` (the
+    kernel radius) high and ``cell_size / COLUMNS`` wide: ``nx`` counts the narrow columns."""
 
     def __init__(self, lower: tuple[float, float], upper: tuple[float, float], cell_size: float):
         self.cell_size = float(cell_size)
         self.inv_cell = 1.0 / self.cell_size
+        self.columns = COLUMNS
+        self.inv_width = COLUMNS / self.cell_size
         self.origin = (float(lower[0]), float(lower[1]))
-        self.nx = max(1, int(np.ceil((upper[0] - lower[0]) / cell_size)))
+        self.nx = max(1, int(np.ceil((upper[0] - lower[0]) * self.inv_width)))
         self.ny = max(1, int(np.ceil((upper[1] - lower[1]) / cell_size)))
         self.cell_start = np.zeros(self.nx * self.ny + 1, dtype=np.int32)
         self.particle_cell = np.zeros(0, dtype=np.int32)
@@ -133,8 +137,8 @@ class Grid:
         n = particles.count
         self._scratch(particles.capacity)
         counting_sort(
-            particles.position, particles.ids, n, self.origin[0], self.origin[1], self.inv_cell,
-            self.nx, self.ny, self.cell_start, self._order, self._cell,
+            particles.position, particles.ids, n, self.origin[0], self.origin[1], self.inv_width,
+            self.inv_cell, self.nx, self.ny, self.cell_start, self._order, self._cell,
         )
         order = self._order
         for array in (particles.position, particles.previous, particles.velocity):

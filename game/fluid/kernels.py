@@ -34,9 +34,18 @@ def assign_cells(cell_start, ncells, particle_cell):
             particle_cell[k] = c
 
 
+# The neighbour grid's cells are a kernel radius high and 1 / COLUMNS of it wide: a particle's
+# neighbours then lie in 2 COLUMNS + 1 cells of each of three rows, a span of (2 + 1 / COLUMNS) h
+# instead of 3 h for square cells (a fifth fewer candidates at 3), while every row's candidates
+# stay contiguous (:mod:`game.fluid.grid`). A density pass at 10k on one thread: 87 ns per particle
+# with square cells, 78 with 2 or 3 columns, 77 with 4 (docs/performance.md).
+COLUMNS = 3
+
+
 @nb.njit(cache=True, inline="always")
 def row_range(cell_start, nx, ny, cell, dy):
-    """Slot range [lo, hi) of the three cells left, at and right of ``cell``, shifted by ``dy`` rows.
+    """Slot range [lo, hi) of the cells within :data:`COLUMNS` left and right of ``cell``, shifted
+    by ``dy`` rows: every particle within a kernel radius of one in ``cell`` lies in the three.
 
     The bounds are unsigned (as the neighbour loops' particle index, see :data:`INDEX`), so a
     loop over them indexes arrays without the check for a negative index."""
@@ -44,8 +53,8 @@ def row_range(cell_start, nx, ny, cell, dy):
     if cy < 0 or cy >= ny:
         return INDEX(0), INDEX(0)
     cx = cell % nx
-    left = cx - 1 if cx > 0 else 0
-    right = cx + 1 if cx < nx - 1 else nx - 1
+    left = cx - COLUMNS if cx > COLUMNS else 0
+    right = cx + COLUMNS if cx < nx - 1 - COLUMNS else nx - 1
     row = cy * nx
     return INDEX(cell_start[row + left]), INDEX(cell_start[row + right + 1])
 

@@ -110,7 +110,7 @@ class Sleep:
         self.margin = 2.0 * kernel_radius  # around what stirs the water
         self.origin = grid.origin
         self.inv_region = grid.inv_cell / REGION_CELLS
-        self.rnx = max(int(math.ceil(grid.nx / REGION_CELLS)), 1)
+        self.rnx = max(int(math.ceil(grid.nx / (grid.columns * REGION_CELLS))), 1)  # regions are square
         self.rny = max(int(math.ceil(grid.ny / REGION_CELLS)), 1)
         size = self.rnx * self.rny
         self.restless = np.zeros(size, dtype=np.bool_)
