@@ -52,11 +52,15 @@ def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_heigh
         cell_start[c + 1] += 1
     for c in range(ncells):
         cell_start[c + 1] += cell_start[c]
-    fill = cell_start[:ncells].copy()
+    # scatter in slot order, each cell's start counting up to the next cell's (no scratch array),
+    # then shift the starts back into place
     for i in range(count):
         c = cell[i]
-        order[fill[c]] = i
-        fill[c] += 1
+        order[cell_start[c]] = i
+        cell_start[c] += 1
+    for c in range(ncells, 0, -1):
+        cell_start[c] = cell_start[c - 1]
+    cell_start[0] = 0
     for c in range(ncells):
         lo = cell_start[c]
         hi = cell_start[c + 1]
