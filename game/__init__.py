@@ -6,9 +6,11 @@ kernels and coupled both ways with pymunk rigid bodies. The headless core (``lev
 """
 
 import os as _os
+import sys as _sys
 
 __version__ = "0.1.0"
 
+STALE_DAYS = 14  # other versions' kernel caches unused this long are removed when a new one starts
 
 
 def _source_digest() -> str:
@@ -54,10 +56,8 @@ def _cache_dir() -> str:
     return path
 
 
-STALE_DAYS = 14  # other versions' caches unused this long are removed when a new one is started
-
-
 def _prune(base: str) -> None:
+    """Remove the caches of other versions of the sources unused for :data:`STALE_DAYS`."""
     import shutil
     import time
 
@@ -75,8 +75,9 @@ def _prune(base: str) -> None:
 
 
 _os.environ["NUMBA_CACHE_DIR"] = _cache_dir()
-if "numba" in __import__("sys").modules:  # imported before this package: let it read the directory
-    __import__("numba").core.config.reload_config()
+if "numba" in _sys.modules:  # imported before this package: let it read the directory
+    _sys.modules["numba"].core.config.reload_config()
+
 # numba's OpenMP threads (they run the swept clamp; the other kernels run on game.threads) spin
 # while they wait for work. When every core is busy (the renderer's own threads, a second program)
 # a spinning thread holds up each parallel loop for a whole scheduler slice: a 1,100-particle step
