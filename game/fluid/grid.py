@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from game.fluid.kernels import COLUMNS, assign_cells
+from game.fluid.kernels import COLUMNS
 
 
 @nb.njit(cache=True)
@@ -37,7 +37,8 @@ def cell_of(px, py, origin_x, origin_y, inv_width, inv_height, nx, ny):
 
 @nb.njit(cache=True)
 def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_height, nx, ny, cell_start, order, cell):
-    """Fill ``cell_start`` (ncells + 1) and ``order`` (slot of the k-th particle in cell order).
+    """Fill ``cell_start`` (ncells + 1), ``order`` (slot of the k-th particle in cell order) and
+    ``cell`` (the cell of the k-th particle in that order; on the way, the cell of each slot).
 
     Stable counting sort by cell, then an insertion sort by id inside each cell (cells hold a
     handful of particles, already nearly in id order).
@@ -49,18 +50,16 @@ def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_heigh
         cx, cy = cell_of(position[i, 0], position[i, 1], origin_x, origin_y, inv_width, inv_height, nx, ny)
         c = cy * nx + cx
         cell[i] = c
-        cell_start[c + 1] += 1
-    for c in range(ncells):
-        cell_start[c + 1] += cell_start[c]
-    # scatter in slot order, each cell's start counting up to the next cell's (no scratch array),
-    # then shift the starts back into place
-    for i in range(count):
-        c = cell[i]
-        order[cell_start[c]] = i
         cell_start[c] += 1
-    for c in range(ncells, 0, -1):
-        cell_start[c] = cell_start[c - 1]
-    cell_start[0] = 0
+    for c in range(1, ncells):
+        cell_start[c] += cell_start[c - 1]  # the end of each cell
+    cell_start[ncells] = count
+    # scatter from the last slot down, each cell's end counting down to its start (stable, and no
+    # scratch array)
+    for i in range(count - 1, -1, -1):
+        c = cell[i]
+        cell_start[c] -= 1
+        order[cell_start[c]] = i
     for c in range(ncells):
         lo = cell_start[c]
         hi = cell_start[c + 1]
@@ -72,6 +71,8 @@ def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_heigh
                 order[m + 1] = order[m]
                 m -= 1
             order[m + 1] = slot
+        for k in range(lo, hi):
+            cell[k] = c
 
 
 @nb.njit(cache=True)
@@ -115,16 +116,12 @@ class Grid:
         self._values = np.zeros(0)
         self._ints = np.zeros(0, dtype=np.int64)
 
-    @property
-    def cell_count(self) -> int:
-        return self.nx * self.ny
-
     def _scratch(self, capacity: int) -> None:
         if len(self._order) < capacity:
             self._order = np.zeros(capacity, dtype=np.int32)
             self.particle_cell = np.zeros(capacity, dtype=np.int32)
             # scratch, one buffer seen three ways (the gathers run one after another); the sort's
-            # per-slot cells go in particle_cell, which is filled again once the slots are sorted
+            # per-slot cells go in particle_cell, which it fills with the sorted slots' cells at its end
             self._rows = np.zeros((capacity, 2))
             self._values = self._rows.reshape(-1)[:capacity]
             self._ints = self._rows.reshape(-1).view(np.int64)[:capacity]
@@ -151,4 +148,3 @@ class Grid:
         gather_values(particles.ids, order, n, self._ints)
         for small in (particles.calm, particles.awake, particles.active):
             small[:n] = small[order[:n]]  # fancy indexing copies before it assigns
-        assign_cells(self.cell_start, self.cell_count, self.particle_cell)

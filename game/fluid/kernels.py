@@ -26,14 +26,6 @@ FAST = {"reassoc", "contract", "arcp"}
 INDEX = nb.uintp
 
 
-@nb.njit(cache=True)
-def assign_cells(cell_start, ncells, particle_cell):
-    """``particle_cell[k]`` = the cell that sorted slot ``k`` lies in (after Grid.sort)."""
-    for c in range(ncells):
-        for k in range(cell_start[c], cell_start[c + 1]):
-            particle_cell[k] = c
-
-
 # The neighbour grid's cells are a kernel radius high and 1 / COLUMNS of it wide: a particle's
 # neighbours then lie in 2 COLUMNS + 1 cells of each of three rows, a span of (2 + 1 / COLUMNS) h
 # instead of 3 h for square cells (a fifth fewer candidates at 3), while every row's candidates
