@@ -96,6 +96,20 @@ def gather_values(source, order, count, scratch):
         source[k] = scratch[k]
 
 
+@nb.njit(cache=True)
+def gather_flags(calm, awake, active, order, count, scratch):
+    """``calm``, ``awake``, ``active`` (the sleeping state) each ``= array[order]`` over ``count``
+    slots, packed into one int64 ``scratch`` slot per particle on the way."""
+    for k in range(count):
+        j = order[k]
+        scratch[k] = (np.int64(calm[j]) << 2) | (np.int64(awake[j]) << 1) | np.int64(active[j])
+    for k in range(count):
+        packed = scratch[k]
+        calm[k] = packed >> 2
+        awake[k] = (packed >> 1) & 1 != 0
+        active[k] = packed & 1 != 0
+
+
 class Grid:
     """A uniform grid over a rectangle (the world plus a margin) with cells ``cell_size`` (the
     kernel radius) high and ``cell_size / COLUMNS`` wide: ``nx`` counts the narrow columns."""
@@ -146,5 +160,4 @@ class Grid:
             gather_rows(array, order, n, self._rows)
         gather_values(particles.pressure, order, n, self._values)
         gather_values(particles.ids, order, n, self._ints)
-        for small in (particles.calm, particles.awake, particles.active):
-            small[:n] = small[order[:n]]  # fancy indexing copies before it assigns
+        gather_flags(particles.calm, particles.awake, particles.active, order, n, self._ints)
