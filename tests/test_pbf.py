@@ -221,3 +221,27 @@ def test_a_box_half_as_dense_as_water_floats_half_submerged():
     assert body.position.y > 0.2  # floating, not resting on the floor (half its height is 0.1)
     assert abs(fraction - 0.5) < 0.06, fraction
     assert abs(body.velocity.y) < 0.1
+
+
+def test_the_grid_rows_hold_every_neighbour_within_the_kernel_radius():
+    """The narrow cells' rows (kernels.row_range) reach every particle within h of a particle,
+    wherever it lies in its cell, at the grid's edges too."""
+    from game.fluid.kernels import row_range
+
+    rng = np.random.default_rng(5)
+    h = 0.05
+    pos = rng.uniform(0.0, 0.4, (600, 2))
+    particles = Particles(len(pos))
+    particles.add(pos, np.zeros_like(pos))
+    grid = Grid((0.0, 0.0), (0.4, 0.4), h)
+    grid.sort(particles)
+    n = particles.count
+    p = particles.position[:n]
+    for i in range(n):
+        found = set()
+        for dy in (-1, 0, 1):
+            lo, hi = row_range(grid.cell_start, grid.nx, grid.ny, grid.particle_cell[i], dy)
+            found.update(range(int(lo), int(hi)))
+        near = np.flatnonzero(np.hypot(*(p - p[i]).T) < h)
+        assert set(near.tolist()) <= found, i
+        assert len(found) < 0.6 * n  # a neighbourhood, not the whole grid
