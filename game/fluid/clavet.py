@@ -311,7 +311,7 @@ def velocity_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start,
                 impulse = 0.5 * factor * u * inv_r
                 ax -= impulse * rx
                 ay -= impulse * ry
-                if smooth:  # loop-invariant: the loop is compiled once with the sums, once without
+                if smooth:  # loop-invariant: without XSPH the pass costs what the impulses alone did
                     w *= w
                     sx -= w * ux
                     sy -= w * uy
