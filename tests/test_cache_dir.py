@@ -59,3 +59,12 @@ def test_other_versions_unused_for_long_are_removed_when_a_new_one_starts(tmp_pa
     assert not stale.exists()
     assert recent.exists() and keep.exists()
     assert chosen.parent == base
+
+
+def test_numba_imported_before_the_package_uses_the_versions_directory(tmp_path):
+    one = copy_package(tmp_path / "one")
+    env = dict(os.environ, PYTHONPATH=str(one), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    code = "import numba, game, os; print(os.environ['NUMBA_CACHE_DIR']); print(numba.config.CACHE_DIR)"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                         cwd=one).stdout.split()
+    assert out[0] == out[1] and Path(out[1]).name.startswith("sources-")
