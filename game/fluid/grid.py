@@ -125,7 +125,6 @@ class Grid:
         self.cell_start = np.zeros(self.nx * self.ny + 1, dtype=np.int32)
         self.particle_cell = np.zeros(0, dtype=np.int32)
         self._order = np.zeros(0, dtype=np.int32)
-        self._cell = np.zeros(0, dtype=np.int32)
         self._rows = np.zeros((0, 2))
         self._values = np.zeros(0)
         self._ints = np.zeros(0, dtype=np.int64)
@@ -139,7 +138,6 @@ class Grid:
             self._rows = np.zeros((capacity, 2))
             self._values = self._rows.reshape(-1)[:capacity]
             self._ints = self._rows.reshape(-1).view(np.int64)[:capacity]
-            self._cell = self.particle_cell
 
     def rows(self, capacity: int) -> np.ndarray:
         """The sort's (capacity, 2) scratch, lent to a solver for what its passes compute between
@@ -153,7 +151,7 @@ class Grid:
         self._scratch(particles.capacity)
         counting_sort(
             particles.position, particles.ids, n, self.origin[0], self.origin[1], self.inv_width,
-            self.inv_cell, self.nx, self.ny, self.cell_start, self._order, self._cell,
+            self.inv_cell, self.nx, self.ny, self.cell_start, self._order, self.particle_cell,
         )
         order = self._order
         for array in (particles.position, particles.previous, particles.velocity):
