@@ -494,7 +494,7 @@ class ClavetSolver:
                                                                              active)
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
-        """Pairwise viscosity impulses on the velocities (after ``v = (x - x_prev) / dt``)."""
+        """Pairwise viscosity impulses and XSPH on the velocities (after ``v = (x - x_prev) / dt``)."""
         self._reserve(particles.capacity)
         # the relaxation's displacements and the velocity passes' results take turns in the grid's scratch
         self.displacement = self.new_velocity = neighbours.rows(particles.capacity)
