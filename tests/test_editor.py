@@ -9,6 +9,7 @@ import json
 import math
 import os
 import random
+import threading
 
 os.environ["ARCADE_HEADLESS"] = "1"  # before arcade is imported: no display needed
 
@@ -21,6 +22,7 @@ import game.level  # noqa: E402
 from game.app import editor_model as em  # noqa: E402
 from game.app.editor import EditorPlayView, EditorView  # noqa: E402
 from game.app.editor_model import Ref, open_for_editing  # noqa: E402
+from game.app.loading import LoadingView, Preparation  # noqa: E402
 from game.cli import main  # noqa: E402
 from game.level import BlockEmitter, Collider, Fluid, Level, StreamEmitter, World, Zone, load_level  # noqa: E402
 
@@ -606,6 +608,42 @@ def test_f5_plays_the_level_in_place_and_esc_returns_to_it_unchanged(tmp_path, o
     key(view, K.B)  # and editing goes on: the editor has its keys and mouse back
     drag(view, (0.1, 0.4), (0.3, 0.5))
     assert len(view.level.colliders) == 3
+
+
+def test_f5_while_the_kernels_compile_waits_for_them_and_esc_goes_back(tmp_path, open_editor):
+    gate = threading.Event()
+
+    def compiling(solvers, notice):
+        notice("compiling the simulation kernels...")
+        assert gate.wait(30)
+
+    preparation = Preparation(warm=compiling)
+    path = write(tmp_path / "play.json", SMALL)
+    view = open_editor(path, preparation=preparation)
+    key(view, K.B)
+    drag(view, (0.5, 0.4), (0.7, 0.45))  # the editor works while the kernels compile
+    assert len(view.level.colliders) == 2
+    key(view, K.F5)
+    waiting = view.window.current_view
+    assert isinstance(waiting, LoadingView) and "compiling" in waiting.status()
+    key(view, K.ESCAPE)  # back to the editor: the compile goes on
+    assert view.window.current_view is view
+    key(view, K.F5)
+    waiting = view.window.current_view
+    for _ in range(3):
+        send(view.window, "on_update", 1.0 / 60.0)
+    waiting.on_draw()
+    assert view.window.current_view is waiting
+    gate.set()
+    assert preparation.wait(30)
+    send(view.window, "on_update", 1.0 / 60.0)
+    play = view.window.current_view
+    assert isinstance(play, EditorPlayView) and play.level is view.level
+    key(view, K.ESCAPE)
+    assert view.window.current_view is view
+    key(view, K.F5)  # once the kernels are ready, F5 plays at once
+    assert isinstance(view.window.current_view, EditorPlayView)
+    key(view, K.ESCAPE)
 
 
 # -- many colliders -------------------------------------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 
 os.environ["ARCADE_HEADLESS"] = "1"  # before arcade is imported: no display needed
 
@@ -16,6 +17,7 @@ from conftest import run_cli  # noqa: E402
 
 from game.app.campaign import Progress, campaign_paths  # noqa: E402
 from game.app.clock import StepClock  # noqa: E402
+from game.app.loading import LoadingView, Preparation  # noqa: E402
 from game.app.play_view import WIN_LINGER_SECONDS, PlayView  # noqa: E402
 from game.app.result_view import ResultView  # noqa: E402
 from game.app.select_view import ROW_FILL, ROW_SELECTED, LevelSelectView  # noqa: E402
@@ -316,6 +318,65 @@ def test_watching_a_replay_gives_the_headless_outcome_and_ignores_the_mouse(wind
 
 
 # -- the command line ---------------------------------------------------------------------
+
+
+# -- the wait for the kernels --------------------------------------------------------------
+
+
+def test_the_window_waits_for_the_kernels_then_opens_the_level(window, write_level):
+    gate = threading.Event()
+    asked = []
+
+    def compiling(solvers, notice):
+        asked.append(solvers)
+        notice("compiling the simulation kernels...")
+        assert gate.wait(30)
+
+    path = write_level(POOL)
+    preparation = Preparation(["pbf"], warm=compiling)
+    opened = []
+
+    def then():
+        opened.append(PlayView(path, window=window))
+        return opened[-1]
+
+    view = LoadingView(preparation, then, what="'Pool'", window=window)
+    window.show_view(view)
+    frames(view, 3)  # the window is drawn and answers while it waits
+    assert window.current_view is view and not opened and asked == [["pbf"]]
+    assert "compiling" in view.status() and "s so far" in view.status()
+    gate.set()
+    assert preparation.wait(30)
+    frames(view, 1)
+    assert opened and window.current_view is opened[0]
+    frames(opened[0], 2)
+    assert opened[0].sim.step_count > 0
+
+
+def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):
+    def broken(solvers, notice):
+        raise RuntimeError("no compiler for this machine")
+
+    preparation = Preparation(warm=broken)
+    with pytest.raises(RuntimeError):
+        preparation.wait(30)
+    back = arcade.View(window)
+    view = LoadingView(preparation, lambda: pytest.fail("nothing to open"), back=back, window=window)
+    window.show_view(view)
+    frames(view, 2)
+    assert window.current_view is view and "no compiler for this machine" in view.status()
+    send(window, "on_key_press", arcade.key.ESCAPE, 0)
+    assert window.current_view is back
+
+    def refused():
+        raise ValueError("the level has no water")
+
+    view = LoadingView(Preparation(warm=lambda solvers, notice: None), refused, window=window)
+    window.show_view(view)
+    assert view.preparation.wait(30)
+    frames(view, 1)
+    assert window.current_view is view and "cannot play: the level has no water" in view.status()
+    window.show_view(back)
 
 
 def test_play_and_edit_bad_input_is_one_line_and_exit_2(tmp_path, write_level, capsys, monkeypatch):

@@ -98,10 +98,12 @@ def play(args) -> int:
               "`splashbox render` draws a level without one", file=sys.stderr)
         return 1
 
-    from game.sim import warm_up
+    solvers = [level.fluid.solver] if level is not None else None
+    if frames:
+        # a benchmark of the game loop: the kernels are ready before its first frame
+        from game.sim import warm_up
 
-    # compile (or load) the kernels before the window opens, not in its first frame
-    warm_up([level.fluid.solver] if level is not None else None, notice=compile_notice)
+        warm_up(solvers, notice=compile_notice)
     try:
         window = _open_window("Splashbox", samples)
     except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
@@ -112,15 +114,22 @@ def play(args) -> int:
     from game.app.select_view import LevelSelectView
 
     progress = Progress()
-    if path is None:
-        view = LevelSelectView(campaign, progress, window=window)
-    else:
-        view = PlayView(path, level=level, campaign=campaign, progress=progress, replay=replay, window=window)
+
+    def first_view():
+        if path is None:
+            return LevelSelectView(campaign, progress, window=window)
+        return PlayView(path, level=level, campaign=campaign, progress=progress, replay=replay, window=window)
+
     if frames:
-        return _run_frames(window, view, int(frames), samples)
+        return _run_frames(window, first_view(), int(frames), samples)
     import arcade
 
-    arcade.run(view)
+    from game.app.loading import LoadingView, Preparation
+
+    # the window opens at once and says what it waits for while the kernels compile (or load)
+    preparation = Preparation(solvers, notice=compile_notice)
+    what = "the levels" if path is None else repr(level.name or path.stem)
+    arcade.run(LoadingView(preparation, first_view, what=what, window=window))
     return 0
 
 
@@ -189,9 +198,6 @@ def edit(args) -> int:
         print("error: edit: no display to open the window on (DISPLAY is not set)", file=sys.stderr)
         return 1
 
-    from game.sim import warm_up
-
-    warm_up(notice=compile_notice)  # so that the first F5 does not wait for the kernels
     try:
         window = _open_window("Splashbox editor", samples)
     except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
@@ -200,8 +206,10 @@ def edit(args) -> int:
     import arcade
 
     from game.app.editor import EditorView
+    from game.app.loading import Preparation
 
-    view = EditorView(opened, window=window)
+    # the kernels compile (or load) in the background while the level is edited; F5 waits for them
+    view = EditorView(opened, window=window, preparation=Preparation(notice=compile_notice))
     try:
         arcade.run(view)
     except BaseException:

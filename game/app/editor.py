@@ -224,13 +224,17 @@ def _same_items(old: tuple, new: tuple, skip: int | None) -> bool:
 class EditorView(arcade.View):
     """The editor on ``opened`` (see :func:`game.app.editor_model.open_for_editing`).
 
-    ``on_exit`` is called when the editor quits (default: close the window).
+    ``on_exit`` is called when the editor quits (default: close the window). ``preparation``
+    (a :class:`game.app.loading.Preparation`) is the simulation kernels' compile, running while
+    the level is edited: F5 before it is done waits for it in a
+    :class:`~game.app.loading.LoadingView`.
     """
 
     def __init__(self, opened: Opened, *, window=None, autosave_seconds: float = AUTOSAVE_SECONDS,
-                 on_exit=None):
+                 on_exit=None, preparation=None):
         super().__init__(window)
         self.opened = opened
+        self.preparation = preparation
         self.save_path = Path(opened.save_path)
         self.history = History(opened.level)
         # the level as it is on disk; None: nothing saved yet that the level matches (an import)
@@ -487,6 +491,13 @@ class EditorView(arcade.View):
         if err is not None:
             self.say(f"cannot play: {err}", RECORD, seconds=20.0)
             return False
+        if self.preparation is not None and not self.preparation.done:
+            from game.app.loading import LoadingView
+
+            level = self.level
+            self.window.show_view(LoadingView(self.preparation, lambda: EditorPlayView(self, level),
+                                              what="the test play", back=self, window=self.window))
+            return True
         try:
             view = EditorPlayView(self, self.level)
         except Exception as exc:  # the simulation refused the level: say so, keep editing

@@ -1,0 +1,167 @@
+"""The wait for the simulation kernels, in the window.
+
+On a machine whose numba cache is empty (the first start, or after an upgrade) the kernels take
+seconds to compile (docs/performance.md, start-up). ``play`` and ``edit`` open their window
+first and compile in the background (:class:`Preparation`, :func:`game.sim.warm_up` on a thread
+of its own, with its helper process): the window says what it waits for and how long it has
+waited (:class:`LoadingView`), the editor can be used at once, and the view that needs the
+kernels (a level, the editor's F5) takes over when they are ready. With a filled cache the wait
+is the cache's load, about a second.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import arcade
+
+from game.app.hud import DIM, FONT, RECORD, TEXT
+from game.render.scene import BACKGROUND
+
+BAR_PX = (360, 6)  # the moving bar under the text: the window is alive while it waits
+BAR_COLOR = (90, 150, 220, 255)
+BAR_TRACK = (40, 44, 50, 255)
+
+
+class Preparation:
+    """``warm(solvers, notice=...)`` (default :func:`game.sim.warm_up`) on a background thread.
+
+    ``notice`` (if given) receives warm_up's messages as well (the terminal keeps them).
+    ``done`` once it has returned or raised; ``error`` is what it raised (None when it worked);
+    ``compiling`` once warm_up said it compiles (the cache did not have the kernels)."""
+
+    def __init__(self, solvers=None, *, notice=None, warm=None):
+        if warm is None:
+            from game.sim import warm_up as warm
+        self.solvers = solvers
+        self.started = time.perf_counter()
+        self.finished: float | None = None
+        self.compiling = False
+        self.error: BaseException | None = None
+        self._notice = notice
+        self._warm = warm
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="splashbox-kernels", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self._warm(self.solvers, notice=self._on_notice)
+        except BaseException as exc:  # shown by the window that waits (and re-raised by wait())
+            self.error = exc
+        finally:
+            self.finished = time.perf_counter()
+            self._done.set()
+
+    def _on_notice(self, message: str) -> None:
+        if not self._done.is_set():
+            self.compiling = True
+        if self._notice is not None:
+            self._notice(message)
+
+    @property
+    def done(self) -> bool:
+        return self._done.is_set()
+
+    def elapsed(self) -> float:
+        """Seconds since it started (until it finished, once it has)."""
+        end = self.finished if self.finished is not None else time.perf_counter()
+        return end - self.started
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until done (True) or ``timeout`` seconds (False); re-raises what the warm-up raised."""
+        if not self._done.wait(timeout):
+            return False
+        if self.error is not None:
+            raise self.error
+        return True
+
+
+class LoadingView(arcade.View):
+    """Shown while ``preparation`` runs; then ``then()`` makes the view that takes over.
+
+    If the preparation failed, or ``then()`` raised, the error stays on the screen (Esc closes
+    the window, or goes back to ``back`` when given) instead of a window that closes without a
+    word. ``what`` names what is being prepared (the level's name, "the test play")."""
+
+    def __init__(self, preparation: Preparation, then, *, what: str = "the water simulation", back=None,
+                 window=None):
+        super().__init__(window)
+        self.preparation = preparation
+        self.then = then
+        self.back = back
+        self.failed: str | None = None
+        self.title = arcade.Text("Splashbox", 0, 0, TEXT, 30, bold=True, font_name=FONT, anchor_x="center")
+        self.line = arcade.Text(f"Preparing {what}", 0, 0, TEXT, 15, font_name=FONT, anchor_x="center")
+        self.detail = arcade.Text("", 0, 0, DIM, 11, font_name=FONT, anchor_x="center")
+        self.why = arcade.Text("", 0, 0, DIM, 10, font_name=FONT, anchor_x="center")
+        self.keys = arcade.Text("Esc " + ("back" if back is not None else "quit"), 0, 0, DIM, 10, font_name=FONT)
+
+    def status(self) -> str:
+        """What the detail line says now."""
+        if self.failed is not None:
+            return self.failed
+        seconds = self.preparation.elapsed()
+        if self.preparation.compiling:
+            return f"compiling the simulation kernels ({seconds:.0f} s so far)"
+        return f"loading the simulation kernels ({seconds:.0f} s)"
+
+    def hint(self) -> str:
+        """The line under it: why a first start takes longer."""
+        if self.failed is None and self.preparation.compiling:
+            return "only on the first start on this machine: about 15 s on 2 cores"
+        return ""
+
+    def on_update(self, delta_time: float) -> None:
+        if self.failed is not None or not self.preparation.done:
+            return
+        if self.preparation.error is not None:
+            self._fail(f"the simulation kernels could not be prepared: {self.preparation.error}")
+            return
+        try:
+            view = self.then()
+        except Exception as exc:  # e.g. the simulation refused the level: say so, do not vanish
+            self._fail(f"cannot play: {exc}")
+            return
+        self.window.show_view(view)
+
+    def _fail(self, message: str) -> None:
+        self.failed = message[:200]
+        self.detail.color = RECORD
+
+    def on_draw(self) -> None:
+        self.clear(color=BACKGROUND)
+        self.window.default_camera.use()
+        w, h = self.window.width, self.window.height
+        self.title.position = (w / 2, h / 2 + 60)
+        self.title.draw()
+        self.line.position = (w / 2, h / 2 + 16)
+        self.line.draw()
+        self.detail.text = self.status()
+        self.detail.position = (w / 2, h / 2 - 12)
+        self.detail.draw()
+        self.why.text = self.hint()
+        self.why.position = (w / 2, h / 2 - 32)
+        self.why.draw()
+        if self.failed is None:
+            bw, bh = BAR_PX
+            left, bottom = w / 2 - bw / 2, h / 2 - 60
+            arcade.draw_lrbt_rectangle_filled(left, left + bw, bottom, bottom + bh, BAR_TRACK)
+            # a block sweeping along the track, one pass a second and a half: not a share of the
+            # work done (numba does not say how much is left), only that the window is alive
+            phase = (self.preparation.elapsed() / 1.5) % 1.0
+            block = bw / 5
+            x = left + phase * (bw - block)
+            arcade.draw_lrbt_rectangle_filled(x, x + block, bottom, bottom + bh, BAR_COLOR)
+        self.keys.position = (24, 14)
+        self.keys.draw()
+
+    def on_key_press(self, symbol: int, modifiers: int) -> bool:
+        if symbol == arcade.key.ESCAPE:
+            if self.back is not None:
+                self.window.show_view(self.back)
+            else:
+                self.window.close()
+            return True
+        return False
