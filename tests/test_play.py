@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 os.environ["ARCADE_HEADLESS"] = "1"  # before arcade is imported: no display needed
 
@@ -377,6 +380,39 @@ def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):
     frames(view, 1)
     assert window.current_view is view and "cannot play: the level has no water" in view.status()
     window.show_view(back)
+
+
+# the game's loop replaced by a few frames: which views the window showed, in order
+DRIVE_PLAY = """
+import sys, time, arcade
+import game.cli
+shown = []
+def run(view):
+    window = view.window
+    window.show_view(view)
+    shown.append(type(window.current_view).__name__)
+    deadline = time.time() + 300
+    while type(window.current_view).__name__ == "LoadingView" and time.time() < deadline:
+        window.dispatch_event("on_update", 1 / 60)
+        window.dispatch_events()
+        window.current_view.on_draw()
+        time.sleep(0.01)
+    shown.append(type(window.current_view).__name__)
+    window.close()
+arcade.run = run
+code = game.cli.main(["play", sys.argv[1]])
+print(code, *shown)
+"""
+
+
+def test_play_opens_its_window_first_and_the_level_once_the_kernels_are_ready(tmp_path, write_level):
+    level = write_level(POOL)
+    env = dict(os.environ, ARCADE_HEADLESS="1", XDG_DATA_HOME=str(tmp_path))
+    env.setdefault("PYTHONPATH", str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.run([sys.executable, "-c", DRIVE_PLAY, str(level)], capture_output=True, text=True, env=env,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["0", "LoadingView", "PlayView"], proc.stdout + proc.stderr
 
 
 def test_play_and_edit_bad_input_is_one_line_and_exit_2(tmp_path, write_level, capsys, monkeypatch):
