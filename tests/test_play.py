@@ -344,14 +344,16 @@ def test_the_window_waits_for_the_kernels_then_opens_the_level(window, write_lev
         return opened[-1]
 
     view = LoadingView(preparation, then, what="'Pool'", window=window)
+    rate = window._draw_rate
     window.show_view(view)
-    frames(view, 3)  # the window is drawn and answers while it waits
+    frames(view, 3)  # the window is drawn and answers while it waits, a few times a second
     assert window.current_view is view and not opened and asked == [["pbf"]]
+    assert window._draw_rate >= 1.0 / 8.0 > rate
     assert "compiling" in view.status() and "s so far" in view.status()
     gate.set()
     assert preparation.wait(30)
     frames(view, 1)
-    assert opened and window.current_view is opened[0]
+    assert opened and window.current_view is opened[0] and window._draw_rate == rate
     frames(opened[0], 2)
     assert opened[0].sim.step_count > 0
 

@@ -20,6 +20,10 @@ from game.app.hud import DIM, FONT, RECORD, TEXT
 from game.render.scene import BACKGROUND
 
 BAR_PX = (360, 6)  # the moving bar under the text: the window is alive while it waits
+# How often the wait is drawn. Without a GPU (Mesa's llvmpipe) one frame of it costs about 30 ms
+# of CPU at 1280 x 720 with 4x MSAA: drawn 60 times a second it would take a core from the compile
+# it waits for; 8 times a second keeps the bar moving for a few per cent.
+DRAW_SECONDS = 1.0 / 8.0
 BAR_COLOR = (90, 150, 220, 255)
 BAR_TRACK = (40, 44, 50, 255)
 
@@ -97,6 +101,15 @@ class LoadingView(arcade.View):
         self.detail = arcade.Text("", 0, 0, DIM, 11, font_name=FONT, anchor_x="center")
         self.why = arcade.Text("", 0, 0, DIM, 10, font_name=FONT, anchor_x="center")
         self.keys = arcade.Text("Esc " + ("back" if back is not None else "quit"), 0, 0, DIM, 10, font_name=FONT)
+
+    def on_show_view(self) -> None:
+        self._draw_rate = getattr(self.window, "_draw_rate", None)
+        if self._draw_rate is not None:
+            self.window.set_draw_rate(max(DRAW_SECONDS, self._draw_rate))
+
+    def on_hide_view(self) -> None:
+        if getattr(self, "_draw_rate", None) is not None:
+            self.window.set_draw_rate(self._draw_rate)
 
     def status(self) -> str:
         """What the detail line says now."""
