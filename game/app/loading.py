@@ -96,6 +96,7 @@ class LoadingView(arcade.View):
         self.then = then
         self.back = back
         self.failed: str | None = None
+        self._draw_rate: float | None = None  # the window's, while this view lowers it
         self.title = arcade.Text("Splashbox", 0, 0, TEXT, 30, bold=True, font_name=FONT, anchor_x="center")
         self.line = arcade.Text(f"Preparing {what}", 0, 0, TEXT, 15, font_name=FONT, anchor_x="center")
         self.detail = arcade.Text("", 0, 0, DIM, 11, font_name=FONT, anchor_x="center")
@@ -108,7 +109,7 @@ class LoadingView(arcade.View):
             self.window.set_draw_rate(max(DRAW_SECONDS, self._draw_rate))
 
     def on_hide_view(self) -> None:
-        if getattr(self, "_draw_rate", None) is not None:
+        if self._draw_rate is not None:
             self.window.set_draw_rate(self._draw_rate)
 
     def status(self) -> str:
