@@ -358,6 +358,29 @@ def test_the_window_waits_for_the_kernels_then_opens_the_level(window, write_lev
     assert opened[0].sim.step_count > 0
 
 
+def test_a_view_that_needs_one_solver_waits_for_that_one_only(window, write_level):
+    second = threading.Event()
+    calls = []
+
+    def warm(solvers, notice):
+        calls.append(solvers)
+        if solvers == ["clavet"]:
+            assert second.wait(30)
+
+    preparation = Preparation(["pbf", "clavet"], warm=warm)
+    path = write_level(POOL)
+    view = LoadingView(preparation, lambda: PlayView(path, window=window), solver="pbf", window=window)
+    window.show_view(view)
+    for _ in range(300):
+        frames(view, 1)
+        if window.current_view is not view:
+            break
+    assert isinstance(window.current_view, PlayView) and not preparation.done
+    assert preparation.ready == {"pbf"} and not preparation.ready_for("clavet") and calls == [["pbf"], ["clavet"]]
+    second.set()
+    assert preparation.wait(30) and preparation.ready_for("clavet") and preparation.ready == {"pbf", "clavet"}
+
+
 def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):
     def broken(solvers, notice):
         raise RuntimeError("no compiler for this machine")

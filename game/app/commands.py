@@ -207,9 +207,13 @@ def edit(args) -> int:
 
     from game.app.editor import EditorView
     from game.app.loading import Preparation
+    from game.fluid.presets import SOLVERS
 
-    # the kernels compile (or load) in the background while the level is edited; F5 waits for them
-    view = EditorView(opened, window=window, preparation=Preparation(notice=compile_notice))
+    # the kernels compile (or load) in the background while the level is edited, its own solver's
+    # first (F5 waits for those), then the others' (the level's solver may be changed)
+    first = opened.level.fluid.solver
+    solvers = [first] + [s for s in SOLVERS if s != first]
+    view = EditorView(opened, window=window, preparation=Preparation(solvers, notice=compile_notice))
     try:
         arcade.run(view)
     except BaseException:

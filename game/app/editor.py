@@ -491,12 +491,13 @@ class EditorView(arcade.View):
         if err is not None:
             self.say(f"cannot play: {err}", RECORD, seconds=20.0)
             return False
-        if self.preparation is not None and not self.preparation.done:
+        if self.preparation is not None and not self.preparation.ready_for(self.level.fluid.solver):
             from game.app.loading import LoadingView
 
             level = self.level
             self.window.show_view(LoadingView(self.preparation, lambda: EditorPlayView(self, level),
-                                              what="the test play", back=self, window=self.window))
+                                              what="the test play", back=self, solver=level.fluid.solver,
+                                              window=self.window))
             return True
         try:
             view = EditorPlayView(self, self.level)

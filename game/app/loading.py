@@ -31,14 +31,17 @@ BAR_TRACK = (40, 44, 50, 255)
 class Preparation:
     """``warm(solvers, notice=...)`` (default :func:`game.sim.warm_up`) on a background thread.
 
-    ``notice`` (if given) receives warm_up's messages as well (the terminal keeps them).
-    ``done`` once it has returned or raised; ``error`` is what it raised (None when it worked);
-    ``compiling`` once warm_up said it compiles (the cache did not have the kernels)."""
+    ``solvers`` is None (every solver, in one call) or a list, warmed one after another in its
+    order: ``ready`` holds those done, so a view that needs one solver waits for that one only
+    (:meth:`ready_for`). ``notice`` (if given) receives warm_up's messages as well (the terminal
+    keeps them). ``done`` once all have returned or one raised; ``error`` is what it raised (None
+    when it worked); ``compiling`` once warm_up said it compiles (the cache lacked the kernels)."""
 
     def __init__(self, solvers=None, *, notice=None, warm=None):
         if warm is None:
             from game.sim import warm_up as warm
         self.solvers = solvers
+        self.ready: set[str] = set()
         self.started = time.perf_counter()
         self.finished: float | None = None
         self.compiling = False
@@ -51,7 +54,12 @@ class Preparation:
 
     def _run(self) -> None:
         try:
-            self._warm(self.solvers, notice=self._on_notice)
+            if self.solvers is None:
+                self._warm(None, notice=self._on_notice)
+            else:
+                for solver in self.solvers:
+                    self._warm([solver], notice=self._on_notice)
+                    self.ready.add(solver)
         except BaseException as exc:  # shown by the window that waits (and re-raised by wait())
             self.error = exc
         finally:
@@ -67,6 +75,10 @@ class Preparation:
     @property
     def done(self) -> bool:
         return self._done.is_set()
+
+    def ready_for(self, solver: str | None) -> bool:
+        """True once ``solver``'s kernels are ready (None: all of them), or the preparation failed."""
+        return self.done or (solver is not None and solver in self.ready)
 
     def elapsed(self) -> float:
         """Seconds since it started (until it finished, once it has)."""
@@ -90,9 +102,10 @@ class LoadingView(arcade.View):
     word. ``what`` names what is being prepared (the level's name, "the test play")."""
 
     def __init__(self, preparation: Preparation, then, *, what: str = "the water simulation", back=None,
-                 window=None):
+                 solver: str | None = None, window=None):
         super().__init__(window)
         self.preparation = preparation
+        self.solver = solver  # the solver ``then`` needs (None: wait for every one being prepared)
         self.then = then
         self.back = back
         self.failed: str | None = None
@@ -128,7 +141,7 @@ class LoadingView(arcade.View):
         return ""
 
     def on_update(self, delta_time: float) -> None:
-        if self.failed is not None or not self.preparation.done:
+        if self.failed is not None or not self.preparation.ready_for(self.solver):
             return
         if self.preparation.error is not None:
             self._fail(f"the simulation kernels could not be prepared: {self.preparation.error}")
