@@ -844,15 +844,23 @@ def _dispatchers():
     return seen
 
 
-def warm_up(solvers=None, notice=None) -> int:
+COMPILING = ("compiling the simulation kernels (only the first time on this machine, "
+             "about 15 s for one solver on 2 cores)...")
+
+
+def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
     """Compile (or load from numba's cache) the kernels of ``solvers`` (default: all) on a tiny
-    scene; returns how many kernel signatures had to be compiled in this process (0 when the cache
-    served them all).
+    scene; returns how many kernel signatures had to be compiled, by this process and its helpers
+    (0 when the cache served them all).
 
     ``notice(message)`` is called, from another thread, once numba has been compiling for half a
     second (the cache did not serve a kernel: the first start on a machine takes tens of seconds),
     and once more with the time it took when the warm-up is done. Loading from the cache, however
-    slow, says nothing."""
+    slow, says nothing.
+
+    ``elsewhere``: an empty cache is filled by helper processes only, this one then loading what
+    they left (a window's thread calls it so: numba's compile, Python code, would otherwise share
+    the interpreter with the window's drawing, which then stalls for up to a second at a time)."""
     import threading
 
     start = time.perf_counter()
@@ -862,10 +870,11 @@ def warm_up(solvers=None, notice=None) -> int:
 
     def watch():
         while not done.wait(0.1):
+            if told.is_set():
+                return
             if time.perf_counter() - start >= 0.5 and _compiled_count() > before:
                 told.set()
-                notice("compiling the simulation kernels (only the first time on this machine, "
-                       "about 15 s for one solver on 2 cores)...")
+                notice(COMPILING)
                 return
 
     watcher = threading.Thread(target=watch, daemon=True) if notice else None
@@ -874,13 +883,23 @@ def warm_up(solvers=None, notice=None) -> int:
     helped = 0
     start_threads()
     try:
-        helper = _start_helper(solvers) if threads() > 1 and _cache_is_cold() else None
-        if helper is not None:
-            # two processes share the first compile: the helper the swept clamp, the coupling, the
-            # contact search and the polygons' edge burial (half the work), which it leaves in the
-            # cache for this one to load, this one the rest
-            _compile(solvers, "rest")
-            helped = _helper_result(helper)
+        cold = _cache_is_cold()
+        if elsewhere and _cache_is_cold(solvers or SOLVERS):
+            # both parts in helper processes (one process with one thread: the whole compile in one)
+            parts = ("sweep", "rest") if threads() > 1 else ("all",)
+            helpers = [_start_helper(solvers, part) for part in parts]
+            if notice and any(h is not None for h in helpers) and not told.is_set():
+                told.set()
+                notice(COMPILING)
+            helped = sum(_helper_result(h) for h in helpers if h is not None)
+        elif cold and threads() > 1:
+            helper = _start_helper(solvers)
+            if helper is not None:
+                # two processes share the first compile: the helper the swept clamp, the coupling,
+                # the contact search and the polygons' edge burial (half the work), which it leaves
+                # in the cache for this one to load, this one the rest
+                _compile(solvers, "rest")
+                helped = _helper_result(helper)
         _compile(solvers)
     finally:
         done.set()
@@ -892,11 +911,17 @@ def warm_up(solvers=None, notice=None) -> int:
     return compiled
 
 
-def _cache_is_cold() -> bool:
+def _cache_is_cold(solvers=None) -> bool:
     """True when numba's cache holds no current entry for the swept clamp (a first start, or the
-    sources changed): most kernels then have to be compiled."""
+    sources changed): most kernels then have to be compiled. With ``solvers``, also when one of
+    them lacks its relaxation sequence (that solver's own kernels were never compiled here)."""
+    from game.fluid.clavet import relaxation_passes
+    from game.fluid.pbf import projection_passes
+
+    own = {"clavet": relaxation_passes, "pbf": projection_passes}
+    kernels = [sweep_particles] + [own[s] for s in solvers or () if s in own]
     try:
-        return not sweep_particles._cache._cache_file._load_index()
+        return any(not kernel._cache._cache_file._load_index() for kernel in kernels)
     except Exception:  # a numba without this cache layout: compile in one process
         return False
 
@@ -904,14 +929,14 @@ def _cache_is_cold() -> bool:
 HELPER = """
 import json
 from game.sim import _compile, _compiled_count
-_compile({solvers!r}, "sweep")
+_compile({solvers!r}, {part!r})
 print(json.dumps({{"compiled": _compiled_count()}}))
 """
 
 
-def _start_helper(solvers):
-    """A second process compiling the swept clamp's, the coupling's and the contact search's
-    kernels into numba's cache (:func:`_compile`'s ``sweep`` part)."""
+def _start_helper(solvers, part: str = "sweep"):
+    """Another process compiling a ``part`` of :func:`_compile` into numba's cache (by default
+    ``sweep``: the swept clamp's, the coupling's and the contact search's kernels)."""
     import os
     import subprocess
     import sys
@@ -921,8 +946,9 @@ def _start_helper(solvers):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
     try:
-        return subprocess.Popen([sys.executable, "-c", HELPER.format(solvers=list(solvers or SOLVERS))], env=env,
-                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        code = HELPER.format(solvers=list(solvers or SOLVERS), part=part)
+        return subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL, text=True)
     except OSError:
         return None
 

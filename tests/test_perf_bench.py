@@ -72,6 +72,7 @@ def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monke
 
     monkeypatch.setattr(simmod, "_compiled_count", lambda: compiled[0])
     monkeypatch.setattr(simmod, "_compile", compiling)
+    monkeypatch.setattr(simmod, "_cache_is_cold", lambda solvers=None: False)  # no helper process
     assert simmod.warm_up(["clavet"], notice=said.append) == 8
     assert len(said) == 2 and "compiling" in said[0] and "compiled 8 kernels" in said[1]
     said.clear()
@@ -79,6 +80,38 @@ def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monke
     monkeypatch.setattr(simmod, "_compile", lambda solvers: time.sleep(0.8))
     assert simmod.warm_up(["clavet"], notice=said.append) == 0
     assert said == []
+
+
+def test_a_warm_up_elsewhere_leaves_an_empty_cache_to_helper_processes(monkeypatch):
+    import game.sim as simmod
+
+    compiled_here, started, said = [], [], []
+
+    class Helper:
+        def __init__(self, part):
+            self.part = part
+
+    monkeypatch.setattr(simmod, "threads", lambda: 2)
+    monkeypatch.setattr(simmod, "_cache_is_cold", lambda solvers=None: True)
+    monkeypatch.setattr(simmod, "_start_helper", lambda solvers, part="sweep": started.append(part) or Helper(part))
+    monkeypatch.setattr(simmod, "_helper_result", lambda helper: {"sweep": 14, "rest": 27}[helper.part])
+    monkeypatch.setattr(simmod, "_compile", lambda solvers, part="all": compiled_here.append(part))
+    # the window's thread: both parts in helpers, this process only loads what they left
+    assert simmod.warm_up(["pbf"], notice=said.append, elsewhere=True) == 41
+    assert started == ["sweep", "rest"] and compiled_here == ["all"]
+    assert len(said) == 2 and "compiling" in said[0] and "compiled 41 kernels" in said[1]
+    # on one thread one helper compiles it all
+    started.clear(), compiled_here.clear()
+    monkeypatch.setattr(simmod, "threads", lambda: 1)
+    monkeypatch.setattr(simmod, "_helper_result", lambda helper: 41)
+    assert simmod.warm_up(["pbf"], elsewhere=True) == 41
+    assert started == ["all"] and compiled_here == ["all"]
+    # the command line's warm-up shares the work with one helper
+    started.clear(), compiled_here.clear()
+    monkeypatch.setattr(simmod, "threads", lambda: 2)
+    monkeypatch.setattr(simmod, "_helper_result", lambda helper: 14)
+    assert simmod.warm_up(["pbf"]) == 14
+    assert started == ["sweep"] and compiled_here == ["rest", "all"]
 
 
 def test_the_report_plots_label_narrow_log_axes():

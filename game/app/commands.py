@@ -210,10 +210,12 @@ def edit(args) -> int:
     from game.fluid.presets import SOLVERS
 
     # the kernels compile (or load) in the background while the level is edited, its own solver's
-    # first (F5 waits for those), then the others' (the level's solver may be changed)
+    # first (F5 waits for those), then the others' (the level's solver may be changed), in helper
+    # processes (the editor is in use meanwhile)
     first = opened.level.fluid.solver
     solvers = [first] + [s for s in SOLVERS if s != first]
-    view = EditorView(opened, window=window, preparation=Preparation(solvers, notice=compile_notice))
+    preparation = Preparation(solvers, notice=compile_notice, elsewhere=True)
+    view = EditorView(opened, window=window, preparation=preparation)
     try:
         arcade.run(view)
     except BaseException:

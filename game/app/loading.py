@@ -29,7 +29,11 @@ BAR_TRACK = (40, 44, 50, 255)
 
 
 class Preparation:
-    """``warm(solvers, notice=...)`` (default :func:`game.sim.warm_up`) on a background thread.
+    """``warm(solvers, notice=...)`` on a background thread (default :func:`game.sim.warm_up`;
+    with ``elsewhere`` its compile runs in helper processes only, leaving this process's
+    interpreter to the window: an editor being used while it compiles then stalls for 0.2 s at
+    worst instead of 1.2 s, but the compile takes 1-4 s longer, so ``play``, whose window only
+    shows the wait, compiles in this process as well).
 
     ``solvers`` is None (every solver, in one call) or a list, warmed one after another in its
     order: ``ready`` holds those done, so a view that needs one solver waits for that one only
@@ -37,9 +41,12 @@ class Preparation:
     keeps them). ``done`` once all have returned or one raised; ``error`` is what it raised (None
     when it worked); ``compiling`` once warm_up said it compiles (the cache lacked the kernels)."""
 
-    def __init__(self, solvers=None, *, notice=None, warm=None):
+    def __init__(self, solvers=None, *, notice=None, warm=None, elsewhere: bool = False):
         if warm is None:
-            from game.sim import warm_up as warm
+            from game.sim import warm_up
+
+            def warm(solvers, notice):
+                return warm_up(solvers, notice=notice, elsewhere=elsewhere)
         self.solvers = solvers
         self.ready: set[str] = set()
         self.started = time.perf_counter()
