@@ -11,16 +11,21 @@ import sys as _sys
 __version__ = "0.1.0"
 
 STALE_DAYS = 14  # other versions' kernel caches unused this long are removed when a new one starts
+# Folders whose sources the kernels' cache does not depend on: the window's code never holds a kernel
+# and the core never imports it; the benchmarks' one kernel (the speed probe) is the only one in its
+# file, which numba checks itself. A change there compiles nothing again.
+NOT_KERNELS = ("app", "render", "bench")
 
 
 def _source_digest() -> str:
-    """A digest of the package's Python sources (names and contents)."""
+    """A digest of the core's Python sources (names and contents; not :data:`NOT_KERNELS`)."""
     import hashlib
 
     root = _os.path.dirname(_os.path.abspath(__file__))
     digest = hashlib.sha1()
     for folder, dirs, files in _os.walk(root):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        top = folder == root
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__" and not (top and d in NOT_KERNELS))
         for name in sorted(files):
             if name.endswith(".py"):
                 path = _os.path.join(folder, name)

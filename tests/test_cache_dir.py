@@ -1,5 +1,6 @@
-"""numba's cache directory follows the sources: a change to any file of the package (numba would
-not notice one to a helper inlined from another file) starts a cache of its own."""
+"""numba's cache directory follows the sources: a change to any file of the core (numba would not
+notice one to a helper inlined from another file) starts a cache of its own; the window's and
+the benchmarks' files do not count."""
 
 from __future__ import annotations
 
@@ -37,6 +38,19 @@ def test_a_change_to_any_source_file_gives_another_cache_directory(tmp_path):
     kernels.write_text(kernels.read_text() + "\n# a changed helper file\n")
     changed = cache_dir(two, base)
     assert changed != first and changed.parent == base
+
+
+def test_a_change_to_the_window_or_the_benchmarks_keeps_the_cache(tmp_path):
+    base = tmp_path / "cache"
+    one = copy_package(tmp_path / "one")
+    first = cache_dir(one, base)
+    for name in ("app/play_view.py", "render/scene.py", "bench/report.py"):
+        path = one / "game" / name
+        path.write_text(path.read_text() + "\n# a changed line\n")
+    assert cache_dir(one, base) == first
+    sim = one / "game" / "sim.py"
+    sim.write_text(sim.read_text() + "\n# a changed line\n")
+    assert cache_dir(one, base) != first
 
 
 def test_a_helper_process_keeps_the_directory_it_inherits(tmp_path):
