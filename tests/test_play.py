@@ -20,7 +20,7 @@ from conftest import run_cli  # noqa: E402
 
 from game.app.campaign import Progress, campaign_paths  # noqa: E402
 from game.app.clock import StepClock  # noqa: E402
-from game.app.loading import LoadingView, Preparation  # noqa: E402
+from game.app.loading import LoadingView, Preparation, pending, solver_order  # noqa: E402
 from game.app.play_view import WIN_LINGER_SECONDS, PlayView  # noqa: E402
 from game.app.result_view import ResultView  # noqa: E402
 from game.app.select_view import ROW_FILL, ROW_SELECTED, LevelSelectView  # noqa: E402
@@ -379,6 +379,45 @@ def test_a_view_that_needs_one_solver_waits_for_that_one_only(window, write_leve
     assert preparation.ready == {"pbf"} and not preparation.ready_for("clavet") and calls == [["pbf"], ["clavet"]]
     second.set()
     assert preparation.wait(30) and preparation.ready_for("clavet") and preparation.ready == {"pbf", "clavet"}
+
+
+def test_the_level_list_opens_with_the_most_used_solver_and_a_level_of_the_other_waits(window, write_level,
+                                                                                          progress):
+    assert solver_order(["pbf", "clavet", "pbf", None]) == ["pbf", "clavet"]
+    assert solver_order(["clavet"]) == ["clavet", "pbf"] and solver_order([]) == ["clavet", "pbf"]
+    water = write_level({**POOL, "name": "Water", "fluid": {"spacing": 0.04, "solver": "pbf"}}, "a.json")
+    honey = write_level({**POOL, "name": "Honey", "fluid": {"spacing": 0.04, "solver": "clavet"}}, "b.json")
+    second = threading.Event()
+
+    def warm(solvers, notice):
+        if solvers == ["clavet"]:
+            assert second.wait(30)
+
+    preparation = Preparation(["pbf", "clavet"], warm=warm)
+    for _ in range(300):
+        if preparation.ready_for("pbf"):
+            break
+        threading.Event().wait(0.01)
+    assert pending() is preparation and not preparation.done
+    levels = LevelSelectView([water, honey], progress, window=window)
+    window.show_view(levels)
+    levels.selected = 1
+    levels.open_selected()  # the honey level's solver still compiles: its wait, Esc back to the list
+    waiting = window.current_view
+    assert isinstance(waiting, LoadingView) and waiting.solver == "clavet" and "'Honey'" in waiting.line.text
+    send(window, "on_key_press", arcade.key.ESCAPE, 0)
+    assert window.current_view is levels
+    levels.selected = 0
+    levels.open_selected()  # the water level's solver is ready: it opens at once
+    assert isinstance(window.current_view, PlayView) and window.current_view.level.name == "Water"
+    window.show_view(levels)
+    levels.selected = 1
+    levels.open_selected()
+    waiting = window.current_view
+    second.set()
+    assert preparation.wait(30)
+    frames(waiting, 1)
+    assert isinstance(window.current_view, PlayView) and window.current_view.level.name == "Honey"
 
 
 def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):

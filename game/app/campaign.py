@@ -39,12 +39,13 @@ def campaign_paths(folder: str | os.PathLike | None = None) -> list[Path]:
 
 @dataclass
 class CampaignEntry:
-    """A level of the campaign: its file, its name and description, or why it cannot be played."""
+    """A level of the campaign: its file, its name, description and solver, or why it cannot be played."""
 
     path: Path
     name: str
     description: str = ""
     error: str | None = None
+    solver: str | None = None
 
 
 def load_campaign(paths) -> list[CampaignEntry]:
@@ -56,7 +57,8 @@ def load_campaign(paths) -> list[CampaignEntry]:
         except LevelError as err:
             out.append(CampaignEntry(Path(path), Path(path).stem, error=str(err)))
             continue
-        out.append(CampaignEntry(Path(path), level.name or Path(path).stem, level.description))
+        out.append(CampaignEntry(Path(path), level.name or Path(path).stem, level.description,
+                                 solver=level.fluid.solver))
     return out
 
 

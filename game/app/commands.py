@@ -98,12 +98,24 @@ def play(args) -> int:
               "`splashbox render` draws a level without one", file=sys.stderr)
         return 1
 
-    solvers = [level.fluid.solver] if level is not None else None
+    if level is not None:
+        solvers = [level.fluid.solver]
+    else:  # the level list: its levels' most used solver first (the list opens once it is ready)
+        from game.app.campaign import load_campaign
+        from game.app.loading import solver_order
+
+        solvers = solver_order([entry.solver for entry in load_campaign(campaign)])
+    preparation = None
     if frames:
         # a benchmark of the game loop: the kernels are ready before its first frame
         from game.sim import warm_up
 
         warm_up(solvers, notice=compile_notice)
+    else:
+        from game.app.loading import Preparation
+
+        # the kernels compile (or load) from now on, while the window opens and shows the wait
+        preparation = Preparation(solvers, notice=compile_notice)
     try:
         window = _open_window("Splashbox", samples)
     except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
@@ -124,12 +136,10 @@ def play(args) -> int:
         return _run_frames(window, first_view(), int(frames), samples)
     import arcade
 
-    from game.app.loading import LoadingView, Preparation
+    from game.app.loading import LoadingView
 
-    # the window opens at once and says what it waits for while the kernels compile (or load)
-    preparation = Preparation(solvers, notice=compile_notice)
     what = "the levels" if path is None else repr(level.name or path.stem)
-    arcade.run(LoadingView(preparation, first_view, what=what, window=window))
+    arcade.run(LoadingView(preparation, first_view, what=what, solver=solvers[0], window=window))
     return 0
 
 
@@ -198,6 +208,12 @@ def edit(args) -> int:
         print("error: edit: no display to open the window on (DISPLAY is not set)", file=sys.stderr)
         return 1
 
+    from game.app.loading import Preparation, solver_order
+
+    # the kernels compile (or load) in the background while the window opens and the level is
+    # edited, its own solver's first (F5 waits for that one), then the other (the level's solver
+    # may be changed), in helper processes (the editor is in use meanwhile)
+    preparation = Preparation(solver_order([opened.level.fluid.solver]), notice=compile_notice, elsewhere=True)
     try:
         window = _open_window("Splashbox editor", samples)
     except Exception as err:  # no OpenGL: pyglet and arcade raise several kinds
@@ -206,15 +222,7 @@ def edit(args) -> int:
     import arcade
 
     from game.app.editor import EditorView
-    from game.app.loading import Preparation
-    from game.fluid.presets import SOLVERS
 
-    # the kernels compile (or load) in the background while the level is edited, its own solver's
-    # first (F5 waits for those), then the others' (the level's solver may be changed), in helper
-    # processes (the editor is in use meanwhile)
-    first = opened.level.fluid.solver
-    solvers = [first] + [s for s in SOLVERS if s != first]
-    preparation = Preparation(solvers, notice=compile_notice, elsewhere=True)
     view = EditorView(opened, window=window, preparation=preparation)
     try:
         arcade.run(view)

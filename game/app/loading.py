@@ -28,6 +28,24 @@ BAR_COLOR = (90, 150, 220, 255)
 BAR_TRACK = (40, 44, 50, 255)
 
 
+_running: list = []  # the preparation started last (views opened later consult it)
+
+
+def pending():
+    """The :class:`Preparation` started last in this process, or None."""
+    return _running[-1] if _running else None
+
+
+def solver_order(solvers) -> list[str]:
+    """Every solver, those most used in ``solvers`` (the levels' solvers) first."""
+    from collections import Counter
+
+    from game.fluid.presets import SOLVERS
+
+    counts = Counter(s for s in solvers if s)
+    return sorted(SOLVERS, key=lambda s: (-counts[s], SOLVERS.index(s)))
+
+
 class Preparation:
     """``warm(solvers, notice=...)`` on a background thread (default :func:`game.sim.warm_up`;
     with ``elsewhere`` its compile runs in helper processes only, leaving this process's
@@ -57,6 +75,7 @@ class Preparation:
         self._warm = warm
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._run, name="splashbox-kernels", daemon=True)
+        _running[:] = [self]
         self._thread.start()
 
     def _run(self) -> None:

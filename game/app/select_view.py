@@ -106,8 +106,19 @@ class LevelSelectView(arcade.View):
         if entry.error:
             self.message.text = entry.error
             return
+        from game.app.loading import LoadingView, pending
+
+        def play():
+            return PlayView(entry.path, campaign=self.paths, progress=self.progress, window=self.window)
+
+        preparation = pending()
+        if preparation is not None and not preparation.ready_for(entry.solver):
+            # its solver's kernels still compile (the list opened once the most used one was ready)
+            self.window.show_view(LoadingView(preparation, play, what=repr(entry.name), back=self,
+                                              solver=entry.solver, window=self.window))
+            return
         try:
-            view = PlayView(entry.path, campaign=self.paths, progress=self.progress, window=self.window)
+            view = play()
         except LevelError as err:
             self.message.text = str(err)
             return
