@@ -885,8 +885,9 @@ def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
     try:
         cold = _cache_is_cold()
         if elsewhere and _cache_is_cold(solvers or SOLVERS):
-            # both parts in helper processes (one process with one thread: the whole compile in one)
-            parts = ("sweep", "rest") if threads() > 1 else ("all",)
+            # both parts in helper processes (one process with one thread: the whole compile in one),
+            # or only the solvers' part when the clamp's is in the cache already
+            parts = ("rest",) if not cold else ("sweep", "rest") if threads() > 1 else ("all",)
             helpers = [_start_helper(solvers, part) for part in parts]
             if notice and any(h is not None for h in helpers) and not told.is_set():
                 told.set()
