@@ -320,9 +320,6 @@ def test_watching_a_replay_gives_the_headless_outcome_and_ignores_the_mouse(wind
     assert view.sim.world.by_id["crate"].body.position.x > start.x + 0.15
 
 
-# -- the command line ---------------------------------------------------------------------
-
-
 # -- the wait for the kernels --------------------------------------------------------------
 
 
@@ -444,6 +441,9 @@ def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):
     frames(view, 1)
     assert window.current_view is view and "cannot play: the level has no water" in view.status()
     window.show_view(back)
+
+
+# -- the command line ---------------------------------------------------------------------
 
 
 # the game's loop replaced by a few frames: which views the window showed, in order
