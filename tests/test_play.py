@@ -435,6 +435,19 @@ def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):
     def refused():
         raise ValueError("the level has no water")
 
+    def second_broken(solvers, notice):
+        if solvers == ["clavet"]:
+            raise RuntimeError("no compiler for this machine")
+
+    preparation = Preparation(["pbf", "clavet"], warm=second_broken)
+    with pytest.raises(RuntimeError):
+        preparation.wait(30)
+    other = arcade.View(window)
+    view = LoadingView(preparation, lambda: other, solver="pbf", window=window)
+    window.show_view(view)
+    frames(view, 1)  # its own solver is ready: the other's failure does not keep it waiting
+    assert window.current_view is other
+
     view = LoadingView(Preparation(warm=lambda solvers, notice: None), refused, window=window)
     window.show_view(view)
     assert view.preparation.wait(30)

@@ -169,7 +169,8 @@ class LoadingView(arcade.View):
     def on_update(self, delta_time: float) -> None:
         if self.failed is not None or not self.preparation.ready_for(self.solver):
             return
-        if self.preparation.error is not None:
+        # a failure stops the view unless its own solver was ready before another one failed
+        if self.preparation.error is not None and self.solver not in self.preparation.ready:
             self._fail(f"the simulation kernels could not be prepared: {self.preparation.error}")
             return
         try:
