@@ -33,10 +33,10 @@ import numba as nb
 import numpy as np
 
 from game.fluid.boundary import Contacts
-from game.fluid.clavet import ClavetSolver
+from game.fluid.clavet import ClavetSolver, relaxation_passes
 from game.fluid.grid import Grid
 from game.fluid.particles import Particles
-from game.fluid.pbf import PBFSolver
+from game.fluid.pbf import PBFSolver, projection_passes
 from game.fluid.presets import parameter_table, resolve_params
 from game.fluid.sleep import Sleep
 from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
@@ -884,7 +884,7 @@ def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
     start_threads()
     try:
         cold = _cache_is_cold()
-        if elsewhere and _cache_is_cold(solvers or SOLVERS):
+        if elsewhere and (cold or _cache_is_cold(solvers or SOLVERS)):
             # both parts in helper processes (one process with one thread: the whole compile in one),
             # or only the solvers' part when the clamp's is in the cache already
             parts = ("rest",) if not cold else ("sweep", "rest") if threads() > 1 else ("all",)
@@ -916,9 +916,6 @@ def _cache_is_cold(solvers=None) -> bool:
     """True when numba's cache holds no current entry for the swept clamp (a first start, or the
     sources changed): most kernels then have to be compiled. With ``solvers``, also when one of
     them lacks its relaxation sequence (that solver's own kernels were never compiled here)."""
-    from game.fluid.clavet import relaxation_passes
-    from game.fluid.pbf import projection_passes
-
     own = {"clavet": relaxation_passes, "pbf": projection_passes}
     kernels = [sweep_particles] + [own[s] for s in solvers or () if s in own]
     try:
