@@ -321,6 +321,7 @@ class Simulation:
         self.runaway = 0  # particles removed outside the far box (escaped in a closed world, drained in an open one)
         self.lost_bodies: list[str] = []  # ids of bodies taken out of the world: non-finite or outside the far box
         self.substeps_used = 0
+        self.substeps_run = 0  # every substep taken so far (the solver's own steps)
         self.cfl_limited_steps = 0
         self.cfl_capped_steps = 0  # steps where even MAX_CFL_SUBSTEPS did not meet the CFL limit
         self.won = False
@@ -471,6 +472,7 @@ class Simulation:
         if self.sleep is not None and self.particles.count > before:
             self.sleep.awake_count += self.particles.count - before  # new water is awake
         substeps = self._substeps()
+        self.substeps_run += substeps
         sub_dt = dt / substeps
         for k in range(substeps):
             if self.has_bodies:

@@ -163,6 +163,7 @@ def time_sim(sim, frames: int) -> dict:
     asleep = 0
     timer = PhaseTimer(sim)
     peak = 0.0
+    substeps_before = sim.substeps_run
     with timer.active():
         start = time.perf_counter()
         for _ in range(frames * steps_per_frame):
@@ -173,10 +174,12 @@ def time_sim(sim, frames: int) -> dict:
     phases = timer.split(total)
     n = sim.particles.count
     steps = frames * steps_per_frame
+    substeps = sim.substeps_run - substeps_before
     return {
         "particles": n, "frames": frames, "bodies": len(sim.world.bodies),
         "ms_per_frame": total * 1000.0 / frames,
         "us_per_particle_step": total * 1e6 / max(steps * n, 1),
+        "us_per_particle_substep": total * 1e6 / max(substeps * n, 1),
         "phases_ms_per_frame": {k: v * 1000.0 / frames for k, v in phases.items()},
         "density_error": peak, "mean_density_error": float(sim.fluid.mean_density_error),
         "substeps": sim.substeps_used, "nan": sim.summary()["nan"], "calls": dict(timer.calls),
@@ -404,11 +407,14 @@ def write_report(folder: str, data: dict) -> None:
     scaling = data["scaling"]
     rows = [{**r, **{f"ph_{k}": v for k, v in r["phases_ms_per_frame"].items()}} for r in scaling]
     cols = [("solver", "solver", ""), ("particles", "particles", "d"), ("ms_per_frame", "ms / frame", ".1f"),
-            ("us_per_particle_step", "µs / particle-step", ".2f"), ("density_error", "peak density error", ".3f"),
+            ("us_per_particle_step", "µs / particle-step", ".2f"),
+            ("us_per_particle_substep", "µs / particle-substep", ".2f"), ("density_error", "peak density error", ".3f"),
             ("substeps", "substeps", "d")] + [(f"ph_{k}", k, ".1f") for k in PHASES]
     lines = ["# Performance", "", f"{'Quick' if data['quick'] else 'Full'} run on {data['machine']['platform']}, "
              f"{data['machine']['cpus']} CPUs, {data['machine']['kernel_threads']} kernel threads. "
-             "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame.", "",
+             "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame. A "
+             "particle-step is one step of 1/120 s with all its substeps, a particle-substep one of the "
+             "solver's own steps (the unit of codes that take one solver step per time step).", "",
              _probe_line(data["machine"].get("speed_probe_ns")), "",
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
     rounds = len(scaling[0].get("rounds_ms_per_frame", [])) if scaling else 0
