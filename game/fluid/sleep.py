@@ -32,18 +32,17 @@ SLEEP_SECONDS = 0.5  # how long a particle must stay slower than sleep_speed bef
 
 
 @nb.njit(cache=True)
-def _region(px, py, origin_x, origin_y, inv_region, rnx, rny):
-    rx = int(math.floor((px - origin_x) * inv_region))
-    ry = int(math.floor((py - origin_y) * inv_region))
-    rx = min(max(rx, 0), rnx - 1)
-    ry = min(max(ry, 0), rny - 1)
-    return ry * rnx + rx
+def settle(position, previous, velocity, calm, awake, active, count, limit2, sleep_steps, origin_x, origin_y,
+           inv_region, rnx, rny, boxes, restless, awake_region, active_region):
+    """One step's bookkeeping, in one kernel (a kernel's compile has a fixed cost of its own):
 
+    1. every particle's calm count, and the regions holding one not yet calm marked restless;
+    2. every region a box of ``boxes`` (rows lo_x, lo_y, hi_x, hi_y) overlaps marked restless;
+    3. the restless regions spread by one region into the awake ones, those by one more into the
+       active ones;
+    4. every particle given its region's state; one falling asleep comes to rest.
 
-@nb.njit(cache=True)
-def count_calm(position, velocity, calm, count, limit2, sleep_steps, origin_x, origin_y, inv_region,
-               rnx, rny, restless):
-    """Update every particle's calm count and mark the regions holding one that is not yet calm."""
+    Returns how many particles are awake."""
     for r in range(rnx * rny):
         restless[r] = False
     for i in range(count):
@@ -53,41 +52,33 @@ def count_calm(position, velocity, calm, count, limit2, sleep_steps, origin_x, o
         elif calm[i] < sleep_steps:
             calm[i] += 1
         if calm[i] < sleep_steps:
-            restless[_region(position[i, 0], position[i, 1], origin_x, origin_y, inv_region, rnx, rny)] = True
-
-
-@nb.njit(cache=True)
-def mark_box(restless, lo_x, lo_y, hi_x, hi_y, origin_x, origin_y, inv_region, rnx, rny):
-    """Mark every region a box overlaps as restless."""
-    a = _region(lo_x, lo_y, origin_x, origin_y, inv_region, rnx, rny)
-    b = _region(hi_x, hi_y, origin_x, origin_y, inv_region, rnx, rny)
-    for ry in range(a // rnx, b // rnx + 1):
-        for rx in range(a % rnx, b % rnx + 1):
+            rx = min(max(int(math.floor((position[i, 0] - origin_x) * inv_region)), 0), rnx - 1)
+            ry = min(max(int(math.floor((position[i, 1] - origin_y) * inv_region)), 0), rny - 1)
             restless[ry * rnx + rx] = True
-
-
-@nb.njit(cache=True)
-def _dilate(source, rnx, rny, out):
-    for ry in range(rny):
-        for rx in range(rnx):
-            hit = False
-            for sy in range(max(ry - 1, 0), min(ry + 2, rny)):
-                for sx in range(max(rx - 1, 0), min(rx + 2, rnx)):
-                    if source[sy * rnx + sx]:
-                        hit = True
-            out[ry * rnx + rx] = hit
-
-
-@nb.njit(cache=True)
-def assign(position, previous, velocity, count, origin_x, origin_y, inv_region, rnx, rny, restless,
-           awake_region, active_region, awake, active):
-    """Spread the restless regions into the awake and active rings and give every particle its
-    region's state; a particle falling asleep comes to rest. Returns how many are awake."""
-    _dilate(restless, rnx, rny, awake_region)
-    _dilate(awake_region, rnx, rny, active_region)
+    for b in range(boxes.shape[0]):
+        ax = min(max(int(math.floor((boxes[b, 0] - origin_x) * inv_region)), 0), rnx - 1)
+        ay = min(max(int(math.floor((boxes[b, 1] - origin_y) * inv_region)), 0), rny - 1)
+        bx = min(max(int(math.floor((boxes[b, 2] - origin_x) * inv_region)), 0), rnx - 1)
+        by = min(max(int(math.floor((boxes[b, 3] - origin_y) * inv_region)), 0), rny - 1)
+        for ry in range(ay, by + 1):
+            for rx in range(ax, bx + 1):
+                restless[ry * rnx + rx] = True
+    for ring in range(2):
+        source = restless if ring == 0 else awake_region
+        out = awake_region if ring == 0 else active_region
+        for ry in range(rny):
+            for rx in range(rnx):
+                hit = False
+                for sy in range(max(ry - 1, 0), min(ry + 2, rny)):
+                    for sx in range(max(rx - 1, 0), min(rx + 2, rnx)):
+                        if source[sy * rnx + sx]:
+                            hit = True
+                out[ry * rnx + rx] = hit
     total = 0
     for i in range(count):
-        r = _region(position[i, 0], position[i, 1], origin_x, origin_y, inv_region, rnx, rny)
+        rx = min(max(int(math.floor((position[i, 0] - origin_x) * inv_region)), 0), rnx - 1)
+        ry = min(max(int(math.floor((position[i, 1] - origin_y) * inv_region)), 0), rny - 1)
+        r = ry * rnx + rx
         now = awake_region[r]
         if awake[i] and not now:
             velocity[i, 0] = 0.0
@@ -123,17 +114,13 @@ class Sleep:
         """After a step: recount, mark what ``boxes`` (lo_x, lo_y, hi_x, hi_y) stir, and assign
         every particle's state for the next step. Returns how many particles are awake."""
         n = particles.count
-        ox, oy = self.origin
-        count_calm(particles.position, particles.velocity, particles.calm, n, self.limit2, self.sleep_steps,
-                   ox, oy, self.inv_region, self.rnx, self.rny, self.restless)
         m = self.margin
-        for lo_x, lo_y, hi_x, hi_y in boxes:
-            mark_box(self.restless, lo_x - m, lo_y - m, hi_x + m, hi_y + m, ox, oy, self.inv_region,
-                     self.rnx, self.rny)
-        self.awake_count = assign(
-            particles.position, particles.previous, particles.velocity, n, ox, oy, self.inv_region,
-            self.rnx, self.rny, self.restless, self.awake_region, self.active_region, particles.awake,
-            particles.active,
+        stirred = np.array([(lo_x - m, lo_y - m, hi_x + m, hi_y + m) for lo_x, lo_y, hi_x, hi_y in boxes],
+                           dtype=np.float64).reshape(-1, 4)
+        self.awake_count = settle(
+            particles.position, particles.previous, particles.velocity, particles.calm, particles.awake,
+            particles.active, n, self.limit2, self.sleep_steps, self.origin[0], self.origin[1], self.inv_region,
+            self.rnx, self.rny, stirred, self.restless, self.awake_region, self.active_region,
         )
         self.asleep_steps += n - self.awake_count
         return self.awake_count
