@@ -77,6 +77,34 @@ def test_a_box_denser_than_water_sinks_to_the_floor_without_trapping_water(densi
     assert s["escaped"] == 0 and s["nan"] == 0
 
 
+@pytest.mark.parametrize("solver", ["clavet", "pbf"])
+def test_a_box_a_stream_pushes_into_a_corner_rests_against_the_walls_not_in_them(solver):
+    """Water a stream pours into a tank drives a floating box against the far wall, where it must
+    rest against the wall and the floor, not in them (with pymunk's default push-out it sank 1.3 cm
+    into the floor and 1.6 cm into the wall; now about 2 mm, pymunk's slop allowing 1)."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [1.0, 0.6]},
+        "fluid": {"preset": "water", "spacing": 0.02, "solver": solver},
+        "emitters": [{"kind": "stream", "position": [0.3, 0.45], "direction": [0, -1], "speed": 1.0,
+                      "width": 0.08, "rate": 250}],
+        "colliders": [{"kind": "box", "center": [0.42, 0.3], "size": [0.1, 0.1], "body": "dynamic",
+                       "density": 500}],
+    }, "corner")
+    sim = Simulation(level)
+    entry = sim.world.bodies[0]
+    deepest = 0.0
+    for step in range(360):
+        sim.step()
+        if step >= 240:  # the last second, the box against the walls
+            points = [entry.body.local_to_world(v) for shape in entry.shapes for v in shape.get_vertices()]
+            deepest = max(deepest, -min(p.y for p in points), -min(p.x for p in points),
+                          max(p.x for p in points) - 1.0)
+    x, y = entry.body.position
+    assert x > 0.9, ("the stream no longer drives the box against the wall", x, y)
+    assert deepest < 0.004, deepest
+
+
 def test_a_kinematic_paddle_keeps_the_water_out_of_itself():
     level = parse_level({
         "format": "splashbox.level/1",
