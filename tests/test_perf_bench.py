@@ -26,9 +26,11 @@ def test_phases_add_up_and_a_level_without_bodies_does_no_coupling_work():
         assert set(phases) == set(PHASES)
         assert abs(sum(phases.values()) - r["ms_per_frame"]) < 1e-6 * max(r["ms_per_frame"], 1.0) + 1e-9
         assert r["calls"]["solver"] > 0 and r["calls"]["sweep"] > 0 and r["nan"] == 0
-        # the cost per solver step (substep) is the cost per 1/120 s step shared by its substeps
-        per_step = r["us_per_particle_substep"] * r["substeps"]
-        assert abs(per_step - r["us_per_particle_step"]) < 1e-9 * r["us_per_particle_step"]
+        # the cost per substep is the frame's time over the substeps it ran (at least the preset's 4 a step)
+        steps = 2 * r["frames"]
+        assert r["substeps_run"] >= 4 * steps
+        per_substep = r["us_per_particle_step"] * steps / r["substeps_run"]
+        assert abs(per_substep - r["us_per_particle_substep"]) < 1e-9 * per_substep
     assert with_bodies["calls"]["coupling"] > 0 and with_bodies["calls"]["bodies"] > 0
     assert without["calls"]["coupling"] == 0 and without["calls"]["bodies"] == 0
 

@@ -182,7 +182,8 @@ def time_sim(sim, frames: int) -> dict:
         "us_per_particle_substep": total * 1e6 / max(substeps * n, 1),
         "phases_ms_per_frame": {k: v * 1000.0 / frames for k, v in phases.items()},
         "density_error": peak, "mean_density_error": float(sim.fluid.mean_density_error),
-        "substeps": sim.substeps_used, "nan": sim.summary()["nan"], "calls": dict(timer.calls),
+        "substeps": sim.substeps_used, "substeps_run": substeps, "nan": sim.summary()["nan"],
+        "calls": dict(timer.calls),
         "asleep_share": asleep / max(steps * n, 1),
     }
 

@@ -27,13 +27,15 @@ GRIP_DAMPING = 1.0  # damping ratio, on the velocity relative to the pointer's (
 GRIP_FORCE_PER_KG = 500.0  # N per kg of the held body at most (50 g): drags firmly, never teleports
 WALL_THICKNESS = 1.0  # m, the closed world's walls lie outside the world rectangle
 COLLISION_SLOP = 0.001  # m of overlap pymunk lets resting bodies keep
-# The share of an overlap pymunk leaves after a second of its push-out (its default, 0.0018, takes
-# 1.3 % of it away each substep of 1/480 s; this takes a quarter). The fluid's impulses reach a body's
-# velocity before pymunk moves it, which it does before it solves the step's contacts: a body the
-# water presses against a wall moves into it every substep, and the push-out balanced that at 1.3-1.6
-# cm with the default (a 0.1 m box a stream held in a tank's corner), at 2 mm with this. Feeding the
-# impulses as forces inside pymunk's step instead (the contacts then see them) left 0.4 mm, but the
-# extra substep of lag made a light box (density 50) dragged under water spin up and burst.
+# The share of an overlap (beyond the slop) pymunk leaves after a second of its push-out: its
+# default, 0.0018, takes 1.3 % of it away in a substep of 1/480 s, this a quarter (two thirds in a
+# 1/120 s step; pymunk pushes out through a velocity of its own, which gives the body none). The
+# fluid's impulses reach a body's velocity before pymunk moves it, which it does before it solves
+# the step's contacts: a body the water presses against a wall moves into it every substep, and the
+# push-out balanced that at 1.3-1.6 cm with the default (a 0.1 m box a stream held in a tank's
+# corner), at 2 mm with this. Feeding the impulses as forces inside pymunk's step instead (the
+# contacts then see them) left 0.4 mm, but the extra substep of lag made a light box (density 50)
+# dragged under water spin up and burst.
 COLLISION_BIAS = 1e-60
 
 
