@@ -414,8 +414,8 @@ def write_report(folder: str, data: dict) -> None:
     lines = ["# Performance", "", f"{'Quick' if data['quick'] else 'Full'} run on {data['machine']['platform']}, "
              f"{data['machine']['cpus']} CPUs, {data['machine']['kernel_threads']} kernel threads. "
              "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame. A "
-             "particle-step is one step of 1/120 s with all its substeps, a particle-substep one of the "
-             "solver's own steps (the unit of codes that take one solver step per time step).", "",
+             "particle-step is one step of 1/120 s with all its substeps (emission, zones and sleep "
+             "included), a particle-substep the same time shared by the substeps the step ran.", "",
              _probe_line(data["machine"].get("speed_probe_ns")), "",
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
     rounds = len(scaling[0].get("rounds_ms_per_frame", [])) if scaling else 0
