@@ -4,7 +4,8 @@ One step of ``dt`` (ARCHITECTURE.md, "One fixed step"):
 
 1. inputs (grab / move / release); emitters;
 2. substeps (the preset's count, more when the CFL limit asks), each: the impulses the fluid
-   gave each body in the last substep, kinematic motion, ``space.step``, the moving bodies'
+   gave each body in the last substep (and the films under faces lying on static surfaces,
+   game/physics/film.py), kinematic motion, ``space.step``, the moving bodies'
    transforms before and after it; then the fluid: predict, neighbour grid, wall contacts,
    relaxation, swept clamp (in each moving body's frame), velocities, viscosity, and each
    body's share of the fluid's momentum, summed in particle order;
@@ -41,6 +42,7 @@ from game.fluid.presets import parameter_table, resolve_params
 from game.fluid.sleep import Sleep
 from game.level import DEFAULT_SECONDS, Level, block_lattice, emitter_count
 from game.physics.colliders import ColliderSet
+from game.physics.film import film_forces
 from game.physics.sweep import body_reach, deepest_overlap, find_contacts, sweep_particles, transforms_array
 from game.physics.world import WALL_THICKNESS, World
 from game.threads import split, threads
@@ -312,6 +314,8 @@ class Simulation:
         self.body_previous = transforms_array([b.body for b in self.world.bodies])
         self.body_current = self.body_previous.copy()
         self.impulse = np.zeros((max(len(self.world.bodies), 1), 8))  # see body_impulses
+        self._film: dict[int, tuple[float, float, float]] = {}  # the films' forces of this step, by body
+        self._film_step = -1
 
         self.step_count = 0
         self.time = 0.0
@@ -505,6 +509,13 @@ class Simulation:
         reaction within a substep and the body-frame sweep sees its real transforms.
         """
         world = self.world
+        if self._film_step != self.step_count:  # the films' forces, once a step (game/physics/film.py)
+            p = self.particles
+            self._film = film_forces(world.space, world.bodies, p.position[:p.count], self.spacing,
+                                     self.particle_radius, self.gravity)
+            self._film_step = self.step_count
+        for q, (fx, fy, torque) in self._film.items():
+            self.impulse[q, 0:3] += (fx * dt, fy * dt, torque * dt)
         self._apply_body_impulses()
         bodies = [b.body for b in world.bodies]
         if len(self._reach) != len(bodies):

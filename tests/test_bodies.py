@@ -106,6 +106,31 @@ def test_a_box_a_stream_pushes_into_a_corner_rests_against_the_walls_not_in_them
     assert deepest < 0.004, deepest
 
 
+@pytest.mark.parametrize("density", [500.0, 2000.0])
+def test_a_box_standing_on_dry_floor_floats_up_when_the_water_comes_unless_it_is_heavier(density):
+    """A box resting on the floor of an empty tank that a stream then fills to three times its
+    height: water seeps under it (game/physics/film.py), so a box half as dense as water rises to
+    the surface; one twice as dense stays on the floor. Without the film the light one stayed down."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [1.0, 0.6]},
+        "fluid": {"preset": "water", "spacing": 0.02, "solver": "pbf"},
+        "emitters": [{"kind": "stream", "position": [0.15, 0.5], "direction": [0, -1], "speed": 1.0,
+                      "width": 0.08, "rate": 250, "stop": 3.0}],
+        "colliders": [{"kind": "box", "center": [0.6, 0.05], "size": [0.1, 0.1], "body": "dynamic",
+                       "density": density}],
+    }, "flooded")
+    sim = Simulation(level)
+    sim.run(7.0)
+    y = sim.world.bodies[0].body.position.y
+    if density < 1000.0:
+        assert y > 0.2, y  # at the surface (the water is 0.3 m deep)
+    else:
+        assert y < 0.06, y  # still on the floor (its half height is 0.05)
+    s = sim.summary()
+    assert s["escaped"] == 0 and s["nan"] == 0
+
+
 def test_a_kinematic_paddle_keeps_the_water_out_of_itself():
     level = parse_level({
         "format": "splashbox.level/1",

@@ -1,0 +1,169 @@
+"""The water that seeps under a body lying on a static surface.
+
+A body's buoyancy comes from the particles pressing on its faces (the coupling). A face that lies on
+the floor, or against a wall, has none: the gap is pymunk's slop (1 mm) and a particle needs two of
+its radii to fit. So a light box standing on dry ground stayed on the floor when the water came, the
+water above and beside it only pressing it down. Real water seeps into such a gap; this carries the
+neighbouring water's pressure into it.
+
+A polygon face of a dynamic body is *sealed* where three points along it (at a tenth, half and nine
+tenths) each lie within two particle diameters of a static surface that faces it. The film's
+pressure at each end of the face is the hydrostatic pressure of the water just beyond that end
+(rho g times the height of the column of particles above it, one spacing wide); an end that runs
+into a static surface takes the other end's pressure (the water that seeps in has no way out
+there), and a face with a dry end (no water beyond it, no wall) gets none (water above a plug with
+air below drains through the gap instead of lifting it). The film pushes the body off the surface
+with the mean of the two ends' pressures over the face's length, at the centroid of that linear
+load, in full while the gap is narrower than a particle, fading to nothing at twice that: by then
+particles fit into the gap and press on the face themselves.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+
+WATER_DENSITY = 1000.0  # kg/m^3
+SAMPLES = (0.1, 0.5, 0.9)  # where along a face its gap is measured
+FACING = -0.7  # the static surface's normal against the face's outward normal: at most this cosine
+_ANY = pymunk.ShapeFilter()
+
+
+def _static_gap(space: pymunk.Space, point, normal, reach: float) -> float | None:
+    """Distance from ``point`` to the nearest static surface within ``reach`` that faces ``normal``
+    (negative inside it), or None."""
+    best = None
+    for hit in space.point_query(point, reach, _ANY):
+        if hit.shape.body.body_type != pymunk.Body.STATIC:
+            continue
+        gx, gy = hit.gradient
+        if gx * normal[0] + gy * normal[1] > FACING:
+            continue
+        if best is None or hit.distance < best:
+            best = hit.distance
+    return best
+
+
+def _inside_static(space: pymunk.Space, point) -> bool:
+    return any(h.shape.body.body_type == pymunk.Body.STATIC for h in space.point_query(point, 0.0, _ANY))
+
+
+class Columns:
+    """The particles binned into square cells one spacing wide, in a frame whose rows run against
+    gravity: how many lie at or above a point in its column, and whether any lies near it."""
+
+    def __init__(self, position: np.ndarray, spacing: float, up):
+        self.spacing = spacing
+        self.up = up
+        u = position[:, 0] * up[0] + position[:, 1] * up[1]  # height
+        w = position[:, 1] * up[0] - position[:, 0] * up[1]  # across
+        self.lo = (float(w.min()) - spacing, float(u.min()) - spacing)
+        cols = ((w - self.lo[0]) / spacing).astype(np.intp)
+        rows = ((u - self.lo[1]) / spacing).astype(np.intp)
+        self.shape = (int(cols.max()) + 2, int(rows.max()) + 2)
+        counts = np.bincount(cols * self.shape[1] + rows, minlength=self.shape[0] * self.shape[1])
+        self.counts = counts.reshape(self.shape)
+        self.above = np.cumsum(self.counts[:, ::-1], axis=1)[:, ::-1]  # at or above each row
+
+    def cell(self, point):
+        u = point[0] * self.up[0] + point[1] * self.up[1]
+        w = point[1] * self.up[0] - point[0] * self.up[1]
+        return int(math.floor((w - self.lo[0]) / self.spacing)), int(math.floor((u - self.lo[1]) / self.spacing))
+
+    def column_above(self, point) -> int:
+        c, r = self.cell(point)
+        if not 0 <= c < self.shape[0]:
+            return 0
+        return int(self.above[c, min(max(r, 0), self.shape[1] - 1)]) if r < self.shape[1] else 0
+
+    def wet(self, point) -> bool:
+        c, r = self.cell(point)
+        c0, c1 = max(c - 1, 0), min(c + 2, self.shape[0])
+        r0, r1 = max(r - 1, 0), min(r + 2, self.shape[1])
+        return c0 < c1 and r0 < r1 and bool(self.counts[c0:c1, r0:r1].any())
+
+
+def _end_pressure(columns: Columns, space, point, g: float):
+    """The film's pressure at one end of a face: the water column's beyond ``point``, "closed"
+    when the point lies in a static solid, None when it is dry."""
+    if not columns.wet(point):
+        return "closed" if _inside_static(space, point) else None
+    return WATER_DENSITY * g * columns.column_above(point) * columns.spacing
+
+
+def film_forces(space: pymunk.Space, bodies, position: np.ndarray, spacing: float, particle_radius: float,
+                gravity) -> dict[int, tuple[float, float, float]]:
+    """What the films under the faces of each dynamic body give it: ``{q: (Fx, Fy, torque about its
+    centre)}`` for the bodies that have one. ``bodies`` are the world's (``game.physics.world.Body``);
+    ``position`` the particles' positions."""
+    g = math.hypot(gravity[0], gravity[1])
+    out: dict[int, tuple[float, float, float]] = {}
+    if g == 0.0 or len(position) == 0:
+        return out
+    up = (-gravity[0] / g, -gravity[1] / g)
+    width = 2.0 * particle_radius  # the widest gap no particle fits into
+    reach = 2.0 * width
+    binned: list[Columns] = []
+
+    def columns() -> Columns:  # binned once a face is found sealed
+        if not binned:
+            binned.append(Columns(position, spacing, up))
+        return binned[0]
+
+    for q, entry in enumerate(bodies):
+        body = entry.body
+        if body.body_type != pymunk.Body.DYNAMIC or body.space is None:
+            continue
+        total = [0.0, 0.0, 0.0]
+        for shape in entry.shapes:
+            if not isinstance(shape, pymunk.Poly):
+                continue
+            box = shape.bb
+            near = pymunk.BB(box.left - reach, box.bottom - reach, box.right + reach, box.top + reach)
+            if not any(s.body.body_type == pymunk.Body.STATIC for s in space.bb_query(near, _ANY)):
+                continue
+            corners = [body.local_to_world(v) for v in shape.get_vertices()]
+            for k, a in enumerate(corners):
+                _face(space, body, a, corners[(k + 1) % len(corners)], columns, width, reach, g, total)
+        if total != [0.0, 0.0, 0.0]:
+            out[q] = (total[0], total[1], total[2])
+    return out
+
+
+def _face(space, body, a, b, columns, width, reach, g, out) -> None:
+    ex, ey = b.x - a.x, b.y - a.y
+    length = math.hypot(ex, ey)
+    if length < 1e-9:
+        return
+    tx, ty = ex / length, ey / length
+    normal = (ty, -tx)  # outward: pymunk's polygons are counter-clockwise
+    gaps = []
+    for f in SAMPLES:
+        gap = _static_gap(space, (a.x + ex * f, a.y + ey * f), normal, reach)
+        if gap is None:
+            return
+        gaps.append(max(gap, 0.0))
+    share = min(max(2.0 - (sum(gaps) / len(gaps)) / width, 0.0), 1.0)
+    if share <= 0.0:
+        return
+    binned = columns()
+    s = binned.spacing
+    ends = [_end_pressure(binned, space, (a.x - tx * s, a.y - ty * s), g),
+            _end_pressure(binned, space, (b.x + tx * s, b.y + ty * s), g)]
+    if None in ends or ends == ["closed", "closed"]:
+        return
+    p1 = ends[1] if ends[0] == "closed" else ends[0]
+    p2 = ends[0] if ends[1] == "closed" else ends[1]
+    if p1 + p2 <= 0.0:
+        return
+    force = 0.5 * (p1 + p2) * length * share
+    c = length * (p1 + 2.0 * p2) / (3.0 * (p1 + p2))  # the linear load's centroid, from a
+    rx = a.x + tx * c - body.position.x
+    ry = a.y + ty * c - body.position.y
+    fx = -normal[0] * force
+    fy = -normal[1] * force
+    out[0] += fx
+    out[1] += fy
+    out[2] += rx * fy - ry * fx
