@@ -80,9 +80,8 @@ def test_a_box_denser_than_water_sinks_to_the_floor_without_trapping_water(densi
 @pytest.mark.parametrize("solver", ["clavet", "pbf"])
 def test_a_box_a_stream_pushes_into_a_corner_rests_against_the_walls_not_in_them(solver):
     """Water a stream pours into a tank drives a floating box against the far wall, where it must
-    rest against the wall (and the floor, where it comes to sit on it), not in them: with pymunk's
-    default push-out it sank 1.3 cm into the floor and 1.6 cm into the wall; now about 2 mm, pymunk's
-    slop allowing 1."""
+    rest against the wall, not in it: with pymunk's default push-out it sank 1.3 cm into the floor
+    and 1.6 cm into the wall; now 1-2 mm, pymunk's slop allowing 1."""
     level = parse_level({
         "format": "splashbox.level/1",
         "world": {"size": [1.0, 0.6]},
