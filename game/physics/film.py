@@ -6,16 +6,17 @@ its radii to fit. So a light box standing on dry ground stayed on the floor when
 water above and beside it only pressing it down. Real water seeps into such a gap; this carries the
 neighbouring water's pressure into it.
 
-A polygon face of a dynamic body is *sealed* where three points along it (at a tenth, half and nine
-tenths) each lie within two particle diameters of a static surface that faces it. The film's
-pressure at each end of the face is the hydrostatic pressure of the water just beyond that end
-(rho g times the height of the column of particles above it, one spacing wide); an end that runs
-into a static surface takes the other end's pressure (the water that seeps in has no way out
-there), and a face with a dry end (no water beyond it, no wall) gets none (water above a plug with
-air below drains through the gap instead of lifting it). The film pushes the body off the surface
-with the mean of the two ends' pressures over the face's length, at the centroid of that linear
-load, in full while the gap is narrower than a particle, fading to nothing at twice that: by then
-particles fit into the gap and press on the face themselves.
+A polygon face of a dynamic body has a film where points along it (at a tenth, half and nine
+tenths) lie near a static surface that faces it: each point's share is whole while the gap there
+is narrower than a particle and fades to nothing at twice that (by then particles fit into the gap
+and press on the face themselves); the face's film is the mean of its points' shares. The film's
+pressure at each end of the face is that of the water just beyond the end, off the surface: rho g
+times the height of the column of particles above it, one spacing wide, and nothing where it is dry
+(the water that seeps in leaks out there to the air: water above a plug with air below drains
+through the gap rather than lifting the plug with its whole pressure); an end that runs into a
+static solid takes the other end's pressure (the water has no way out there), and a face closed at
+both ends gets none. The film pushes the body off the surface with the mean of the two ends'
+pressures over the face's length, at the centroid of that linear load.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ import math
 
 import numpy as np
 import pymunk
+
+from game.physics.world import COLLISION_SLOP
 
 WATER_DENSITY = 1000.0  # kg/m^3
 SAMPLES = (0.1, 0.5, 0.9)  # where along a face its gap is measured
@@ -86,10 +89,13 @@ class Columns:
 
 
 def _end_pressure(columns: Columns, space, point, g: float):
-    """The film's pressure at one end of a face: the water column's beyond ``point``, "closed"
-    when the point lies in a static solid, None when it is dry."""
+    """The film's pressure at one end of a face: "closed" when ``point`` (beyond the end, off the
+    surface the face lies on) is inside a static solid, else the water column's above it (0 where
+    it is dry: open to the air)."""
+    if _inside_static(space, point):
+        return "closed"
     if not columns.wet(point):
-        return "closed" if _inside_static(space, point) else None
+        return 0.0
     return WATER_DENSITY * g * columns.column_above(point) * columns.spacing
 
 
@@ -139,20 +145,21 @@ def _face(space, body, a, b, columns, width, reach, g, out) -> None:
         return
     tx, ty = ex / length, ey / length
     normal = (ty, -tx)  # outward: pymunk's polygons are counter-clockwise
-    gaps = []
+    # each sample's share of the film: whole while no particle fits into its gap, nothing from twice that
+    # (out of reach or facing no static surface: nothing), so a tilting face loses its film gradually
+    share = 0.0
     for f in SAMPLES:
         gap = _static_gap(space, (a.x + ex * f, a.y + ey * f), normal, reach)
-        if gap is None:
-            return
-        gaps.append(max(gap, 0.0))
-    share = min(max(2.0 - (sum(gaps) / len(gaps)) / width, 0.0), 1.0)
+        if gap is not None:
+            share += min(max(2.0 - max(gap, 0.0) / width, 0.0), 1.0) / len(SAMPLES)
     if share <= 0.0:
         return
     binned = columns()
     s = binned.spacing
-    ends = [_end_pressure(binned, space, (a.x - tx * s, a.y - ty * s), g),
-            _end_pressure(binned, space, (b.x + tx * s, b.y + ty * s), g)]
-    if None in ends or ends == ["closed", "closed"]:
+    lift = 0.5 * width + COLLISION_SLOP  # off the surface the face lies on (it may sink into it by the slop)
+    ends = [_end_pressure(binned, space, (a.x - tx * s - normal[0] * lift, a.y - ty * s - normal[1] * lift), g),
+            _end_pressure(binned, space, (b.x + tx * s - normal[0] * lift, b.y + ty * s - normal[1] * lift), g)]
+    if ends == ["closed", "closed"]:
         return
     p1 = ends[1] if ends[0] == "closed" else ends[0]
     p2 = ends[0] if ends[1] == "closed" else ends[1]
