@@ -34,12 +34,13 @@ FACING = -0.7  # the static surface's normal against the face's outward normal: 
 _ANY = pymunk.ShapeFilter()
 
 
-def _static_gap(space: pymunk.Space, point, normal, reach: float) -> float | None:
-    """Distance from ``point`` to the nearest static surface within ``reach`` that faces ``normal``
-    (negative inside it), or None."""
+def _static_gap(statics, point, normal, reach: float) -> float | None:
+    """Distance from ``point`` to the nearest of the static shapes ``statics`` within ``reach`` that
+    faces ``normal`` (negative inside it), or None."""
     best = None
-    for hit in space.point_query(point, reach, _ANY):
-        if hit.shape.body.body_type != pymunk.Body.STATIC:
+    for shape in statics:
+        hit = shape.point_query(point)
+        if hit.distance > reach:
             continue
         gx, gy = hit.gradient
         if gx * normal[0] + gy * normal[1] > FACING:
@@ -49,8 +50,8 @@ def _static_gap(space: pymunk.Space, point, normal, reach: float) -> float | Non
     return best
 
 
-def _inside_static(space: pymunk.Space, point) -> bool:
-    return any(h.shape.body.body_type == pymunk.Body.STATIC for h in space.point_query(point, 0.0, _ANY))
+def _inside_static(statics, point) -> bool:
+    return any(shape.point_query(point).distance < 0.0 for shape in statics)
 
 
 class Columns:
@@ -88,11 +89,11 @@ class Columns:
         return c0 < c1 and r0 < r1 and bool(self.counts[c0:c1, r0:r1].any())
 
 
-def _end_pressure(columns: Columns, space, point, g: float):
+def _end_pressure(columns: Columns, statics, point, g: float):
     """The film's pressure at one end of a face: "closed" when ``point`` (beyond the end, off the
     surface the face lies on) is inside a static solid, else the water column's above it (0 where
     it is dry: open to the air)."""
-    if _inside_static(space, point):
+    if _inside_static(statics, point):
         return "closed"
     if not columns.wet(point):
         return 0.0
@@ -128,17 +129,18 @@ def film_forces(space: pymunk.Space, bodies, position: np.ndarray, spacing: floa
                 continue
             box = shape.bb
             near = pymunk.BB(box.left - reach, box.bottom - reach, box.right + reach, box.top + reach)
-            if not any(s.body.body_type == pymunk.Body.STATIC for s in space.bb_query(near, _ANY)):
+            statics = [s for s in space.bb_query(near, _ANY) if s.body.body_type == pymunk.Body.STATIC]
+            if not statics:
                 continue
             corners = [body.local_to_world(v) for v in shape.get_vertices()]
             for k, a in enumerate(corners):
-                _face(space, body, a, corners[(k + 1) % len(corners)], columns, width, reach, g, total)
+                _face(statics, body, a, corners[(k + 1) % len(corners)], columns, width, reach, g, total)
         if total != [0.0, 0.0, 0.0]:
             out[q] = (total[0], total[1], total[2])
     return out
 
 
-def _face(space, body, a, b, columns, width, reach, g, out) -> None:
+def _face(statics, body, a, b, columns, width, reach, g, out) -> None:
     ex, ey = b.x - a.x, b.y - a.y
     length = math.hypot(ex, ey)
     if length < 1e-9:
@@ -149,7 +151,7 @@ def _face(space, body, a, b, columns, width, reach, g, out) -> None:
     # (out of reach or facing no static surface: nothing), so a tilting face loses its film gradually
     share = 0.0
     for f in SAMPLES:
-        gap = _static_gap(space, (a.x + ex * f, a.y + ey * f), normal, reach)
+        gap = _static_gap(statics, (a.x + ex * f, a.y + ey * f), normal, reach)
         if gap is not None:
             share += min(max(2.0 - max(gap, 0.0) / width, 0.0), 1.0) / len(SAMPLES)
     if share <= 0.0:
@@ -157,8 +159,8 @@ def _face(space, body, a, b, columns, width, reach, g, out) -> None:
     binned = columns()
     s = binned.spacing
     lift = 0.5 * width + COLLISION_SLOP  # off the surface the face lies on (it may sink into it by the slop)
-    ends = [_end_pressure(binned, space, (a.x - tx * s - normal[0] * lift, a.y - ty * s - normal[1] * lift), g),
-            _end_pressure(binned, space, (b.x + tx * s - normal[0] * lift, b.y + ty * s - normal[1] * lift), g)]
+    ends = [_end_pressure(binned, statics, (a.x - tx * s - normal[0] * lift, a.y - ty * s - normal[1] * lift), g),
+            _end_pressure(binned, statics, (b.x + tx * s - normal[0] * lift, b.y + ty * s - normal[1] * lift), g)]
     if ends == ["closed", "closed"]:
         return
     p1 = ends[1] if ends[0] == "closed" else ends[0]
