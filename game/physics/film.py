@@ -28,7 +28,7 @@ import pymunk
 
 from game.physics.world import COLLISION_SLOP
 
-WATER_DENSITY = 1000.0  # kg/m^3
+WATER_DENSITY = 1000.0  # kg/m^3 (the plane is a metre deep, as the particles' masses are)
 SAMPLES = (0.1, 0.5, 0.9)  # where along a face its gap is measured
 FACING = -0.7  # the static surface's normal against the face's outward normal: at most this cosine
 _ANY = pymunk.ShapeFilter()
