@@ -315,7 +315,6 @@ class Simulation:
         self.body_current = self.body_previous.copy()
         self.impulse = np.zeros((max(len(self.world.bodies), 1), 8))  # see body_impulses
         self._film: dict[int, tuple[float, float, float]] = {}  # the films' forces of this step, by body
-        self._film_step = -1
 
         self.step_count = 0
         self.time = 0.0
@@ -478,6 +477,10 @@ class Simulation:
         substeps = self._substeps()
         self.substeps_run += substeps
         sub_dt = dt / substeps
+        if self.has_bodies:  # the water films under bodies lying on static surfaces, once a step
+            p = self.particles
+            self._film = film_forces(self.world.space, self.world.bodies, p.position[:p.count], self.spacing,
+                                     self.particle_radius, self.gravity, WATER_DENSITY)
         for k in range(substeps):
             if self.has_bodies:
                 self._step_bodies(self.time + k * sub_dt, sub_dt)
@@ -509,11 +512,6 @@ class Simulation:
         reaction within a substep and the body-frame sweep sees its real transforms.
         """
         world = self.world
-        if self._film_step != self.step_count:  # the films' forces, once a step (game/physics/film.py)
-            p = self.particles
-            self._film = film_forces(world.space, world.bodies, p.position[:p.count], self.spacing,
-                                     self.particle_radius, self.gravity)
-            self._film_step = self.step_count
         for q, (fx, fy, torque) in self._film.items():
             self.impulse[q, 0:3] += (fx * dt, fy * dt, torque * dt)
         self._apply_body_impulses()

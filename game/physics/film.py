@@ -28,7 +28,6 @@ import pymunk
 
 from game.physics.world import COLLISION_SLOP
 
-WATER_DENSITY = 1000.0  # kg/m^3 (the plane is a metre deep, as the particles' masses are)
 SAMPLES = (0.1, 0.5, 0.9)  # where along a face its gap is measured
 FACING = -0.7  # the static surface's normal against the face's outward normal: at most this cosine
 _ANY = pymunk.ShapeFilter()
@@ -78,9 +77,9 @@ class Columns:
 
     def column_above(self, point) -> int:
         c, r = self.cell(point)
-        if not 0 <= c < self.shape[0]:
+        if not 0 <= c < self.shape[0] or r >= self.shape[1]:
             return 0
-        return int(self.above[c, min(max(r, 0), self.shape[1] - 1)]) if r < self.shape[1] else 0
+        return int(self.above[c, max(r, 0)])
 
     def wet(self, point) -> bool:
         c, r = self.cell(point)
@@ -89,22 +88,23 @@ class Columns:
         return c0 < c1 and r0 < r1 and bool(self.counts[c0:c1, r0:r1].any())
 
 
-def _end_pressure(columns: Columns, statics, point, g: float):
-    """The film's pressure at one end of a face: "closed" when ``point`` (beyond the end, off the
-    surface the face lies on) is inside a static solid, else the water column's above it (0 where
-    it is dry: open to the air)."""
+def _end_pressure(columns: Columns, statics, point, weight: float) -> float | None:
+    """The film's pressure at one end of a face: None (closed) when ``point`` (beyond the end, off
+    the surface the face lies on) is inside a static solid, else that of the water column above it
+    (``weight`` is rho g; 0 where it is dry: open to the air)."""
     if _inside_static(statics, point):
-        return "closed"
+        return None
     if not columns.wet(point):
         return 0.0
-    return WATER_DENSITY * g * columns.column_above(point) * columns.spacing
+    return weight * columns.column_above(point) * columns.spacing
 
 
 def film_forces(space: pymunk.Space, bodies, position: np.ndarray, spacing: float, particle_radius: float,
-                gravity) -> dict[int, tuple[float, float, float]]:
+                gravity, density: float) -> dict[int, tuple[float, float, float]]:
     """What the films under the faces of each dynamic body give it: ``{q: (Fx, Fy, torque about its
     centre)}`` for the bodies that have one. ``bodies`` are the world's (``game.physics.world.Body``);
-    ``position`` the particles' positions."""
+    ``position`` the particles' positions; ``density`` the water's (kg/m^3: the plane is a metre
+    deep, as the particles' masses are)."""
     g = math.hypot(gravity[0], gravity[1])
     out: dict[int, tuple[float, float, float]] = {}
     if g == 0.0 or len(position) == 0:
@@ -134,13 +134,13 @@ def film_forces(space: pymunk.Space, bodies, position: np.ndarray, spacing: floa
                 continue
             corners = [body.local_to_world(v) for v in shape.get_vertices()]
             for k, a in enumerate(corners):
-                _face(statics, body, a, corners[(k + 1) % len(corners)], columns, width, reach, g, total)
+                _face(statics, body, a, corners[(k + 1) % len(corners)], columns, width, reach, density * g, total)
         if total != [0.0, 0.0, 0.0]:
             out[q] = (total[0], total[1], total[2])
     return out
 
 
-def _face(statics, body, a, b, columns, width, reach, g, out) -> None:
+def _face(statics, body, a, b, columns, width, reach, weight, out) -> None:
     ex, ey = b.x - a.x, b.y - a.y
     length = math.hypot(ex, ey)
     if length < 1e-9:
@@ -159,12 +159,12 @@ def _face(statics, body, a, b, columns, width, reach, g, out) -> None:
     binned = columns()
     s = binned.spacing
     lift = 0.5 * width + COLLISION_SLOP  # off the surface the face lies on (it may sink into it by the slop)
-    ends = [_end_pressure(binned, statics, (a.x - tx * s - normal[0] * lift, a.y - ty * s - normal[1] * lift), g),
-            _end_pressure(binned, statics, (b.x + tx * s - normal[0] * lift, b.y + ty * s - normal[1] * lift), g)]
-    if ends == ["closed", "closed"]:
+    p1 = _end_pressure(binned, statics, (a.x - tx * s - normal[0] * lift, a.y - ty * s - normal[1] * lift), weight)
+    p2 = _end_pressure(binned, statics, (b.x + tx * s - normal[0] * lift, b.y + ty * s - normal[1] * lift), weight)
+    if p1 is None and p2 is None:
         return
-    p1 = ends[1] if ends[0] == "closed" else ends[0]
-    p2 = ends[0] if ends[1] == "closed" else ends[1]
+    p1 = p2 if p1 is None else p1  # a closed end: the water that seeps in has no way out there
+    p2 = p1 if p2 is None else p2
     if p1 + p2 <= 0.0:
         return
     force = 0.5 * (p1 + p2) * length * share
