@@ -77,21 +77,29 @@ def test_a_box_denser_than_water_sinks_to_the_floor_without_trapping_water(densi
     assert s["escaped"] == 0 and s["nan"] == 0
 
 
+def stream_into_tank(solver, stream, box_center, density, stop=None):
+    """A 1 m x 0.6 m tank that a stream pours into downwards (250 particles a second, 1 m/s) from
+    ``stream``, with a 0.1 m box of ``density`` at ``box_center``."""
+    jet = {"kind": "stream", "position": list(stream), "direction": [0, -1], "speed": 1.0, "width": 0.08,
+           "rate": 250}
+    if stop is not None:
+        jet["stop"] = stop
+    return parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [1.0, 0.6]},
+        "fluid": {"preset": "water", "spacing": 0.02, "solver": solver},
+        "emitters": [jet],
+        "colliders": [{"kind": "box", "center": list(box_center), "size": [0.1, 0.1], "body": "dynamic",
+                       "density": density}],
+    }, "stream into a tank")
+
+
 @pytest.mark.parametrize("solver", ["clavet", "pbf"])
 def test_a_box_a_stream_pushes_into_a_corner_rests_against_the_walls_not_in_them(solver):
     """Water a stream pours into a tank drives a floating box against the far wall, where it must
     rest against the wall, not in it: with pymunk's default push-out it sank 1.3 cm into the floor
     and 1.6 cm into the wall; now 1-2 mm, pymunk's slop allowing 1."""
-    level = parse_level({
-        "format": "splashbox.level/1",
-        "world": {"size": [1.0, 0.6]},
-        "fluid": {"preset": "water", "spacing": 0.02, "solver": solver},
-        "emitters": [{"kind": "stream", "position": [0.3, 0.45], "direction": [0, -1], "speed": 1.0,
-                      "width": 0.08, "rate": 250}],
-        "colliders": [{"kind": "box", "center": [0.42, 0.3], "size": [0.1, 0.1], "body": "dynamic",
-                       "density": 500}],
-    }, "corner")
-    sim = Simulation(level)
+    sim = Simulation(stream_into_tank(solver, (0.3, 0.45), (0.42, 0.3), 500.0))
     entry = sim.world.bodies[0]
     deepest = 0.0
     for step in range(360):
@@ -110,16 +118,7 @@ def test_a_box_standing_on_dry_floor_floats_up_when_the_water_comes_unless_it_is
     """A box resting on the floor of an empty tank that a stream then fills to three times its
     height: water seeps under it (game/physics/film.py), so a box half as dense as water rises to
     the surface; one twice as dense stays on the floor. Without the film the light one stayed down."""
-    level = parse_level({
-        "format": "splashbox.level/1",
-        "world": {"size": [1.0, 0.6]},
-        "fluid": {"preset": "water", "spacing": 0.02, "solver": "pbf"},
-        "emitters": [{"kind": "stream", "position": [0.15, 0.5], "direction": [0, -1], "speed": 1.0,
-                      "width": 0.08, "rate": 250, "stop": 3.0}],
-        "colliders": [{"kind": "box", "center": [0.6, 0.05], "size": [0.1, 0.1], "body": "dynamic",
-                       "density": density}],
-    }, "flooded")
-    sim = Simulation(level)
+    sim = Simulation(stream_into_tank("pbf", (0.15, 0.5), (0.6, 0.05), density, stop=3.0))
     sim.run(7.0)
     y = sim.world.bodies[0].body.position.y
     if density < 1000.0:
