@@ -35,6 +35,8 @@ import numpy as np
 
 from game.fluid.boundary import Contacts
 from game.fluid.clavet import ClavetSolver, relaxation_passes
+from game.fluid.flip import FlipSolver
+from game.fluid.flip import project as pressure_solve
 from game.fluid.grid import Grid
 from game.fluid.particles import Particles
 from game.fluid.pbf import PBFSolver, projection_passes
@@ -57,7 +59,7 @@ MIN_DT = 1e-5  # s: the shortest fixed step a Simulation takes (1/dt scales ever
 MAX_DT = 0.1  # s: the longest
 FAR_MARGIN = 1.0e6  # m beyond the world: a particle or body farther out has run away (removed, counted)
 
-SOLVERS = {"clavet": ClavetSolver, "pbf": PBFSolver}
+SOLVERS = {"clavet": ClavetSolver, "pbf": PBFSolver, "flip": FlipSolver}
 
 
 @dataclass(frozen=True)
@@ -301,6 +303,9 @@ class Simulation:
             group = level.colliders.index(body.collider)
             shapes += [(shape, q, group) for shape in body.shapes]
         self.colliders = ColliderSet(shapes, lower, upper, max(2.0 * h, 0.05))
+        self.on_grid = getattr(self.fluid, "uses_colliders", False)  # a grid solver: no pairs, no wall contacts
+        if self.on_grid:
+            self.fluid.attach(self.colliders, lower, upper)
         self.has_bodies = bool(self.world.bodies)
         sleep_speed = float(self.params.get("sleep_speed", 0.0))
         self.sleep = Sleep(self.grid, sleep_speed, self.dt, h) if sleep_speed > 0.0 else None
@@ -314,6 +319,11 @@ class Simulation:
         self.body_previous = transforms_array([b.body for b in self.world.bodies])
         self.body_current = self.body_previous.copy()
         self.impulse = np.zeros((max(len(self.world.bodies), 1), 8))  # see body_impulses
+        # 1 / mass, 1 / mass, 1 / moment of each dynamic body (0: kinematic), for a grid solver's coupling
+        self.body_inverse = np.zeros((max(len(self.world.bodies), 1), 3))
+        for q, entry in enumerate(self.world.bodies):
+            if entry.body.body_type == entry.body.DYNAMIC:
+                self.body_inverse[q] = (1.0 / entry.body.mass, 1.0 / entry.body.mass, 1.0 / entry.body.moment)
         self._film: dict[int, tuple[float, float, float]] = {}  # the films' forces of this step, by body
 
         self.step_count = 0
@@ -605,9 +615,14 @@ class Simulation:
             n = p.count
             if n == 0:
                 return
-        self.grid.sort(p)
-        self._contacts(n, current)
-        self.fluid.relax(p, self.grid, self.contacts, dt, p.awake, p.active)
+        if self.on_grid:
+            self.fluid.relax(p, self.grid, self.contacts, dt, p.awake, p.active, body_previous=previous,
+                             body_current=current, body_inverse=self.body_inverse,
+                             impulse=self.impulse if self.has_bodies else None, density=WATER_DENSITY)
+        else:
+            self.grid.sort(p)
+            self._contacts(n, current)
+            self.fluid.relax(p, self.grid, self.contacts, dt, p.awake, p.active)
         self.peak_density_error = max(self.peak_density_error, self.fluid.max_density_error)
         # one the relaxation made non-finite stays in place, at rest, until the end of the substep
         # (the grid and the contacts are indexed by slot), and is removed then
@@ -616,7 +631,7 @@ class Simulation:
         self._sweep(p.position, p.previous, n, previous, current, self.hit_body, self.hit_move)
         update_velocity(p.position, p.previous, p.velocity, n, dt)
         self.fluid.viscosity(p, self.grid, dt, p.awake)
-        if self.has_bodies:
+        if self.has_bodies and not self.on_grid:  # a grid solver's pressure gave the bodies their share
             self._couple(n, dt, current, keep)
         # a particle that became non-finite is removed before it can poison the grid
         if self._screen(keep, n) + doomed:
@@ -838,6 +853,7 @@ def _dispatchers():
     """Every numba kernel of the package (for the compile report)."""
     import game.fluid.boundary
     import game.fluid.clavet
+    import game.fluid.flip
     import game.fluid.grid
     import game.fluid.kernels
     import game.fluid.pbf
@@ -845,8 +861,8 @@ def _dispatchers():
     import game.physics.sweep
     import game.sim
 
-    modules = (game.fluid.boundary, game.fluid.clavet, game.fluid.grid, game.fluid.kernels, game.fluid.pbf,
-               game.fluid.sleep, game.physics.sweep, game.sim)
+    modules = (game.fluid.boundary, game.fluid.clavet, game.fluid.flip, game.fluid.grid, game.fluid.kernels,
+               game.fluid.pbf, game.fluid.sleep, game.physics.sweep, game.sim)
     seen = []
     for module in modules:
         for value in vars(module).values():
@@ -927,7 +943,7 @@ def _cache_is_cold(solvers=None) -> bool:
     """True when numba's cache holds no current entry for the swept clamp (a first start, or the
     sources changed): most kernels then have to be compiled. With ``solvers``, also when one of
     them lacks its relaxation sequence (that solver's own kernels were never compiled here)."""
-    own = {"clavet": relaxation_passes, "pbf": projection_passes}
+    own = {"clavet": relaxation_passes, "pbf": projection_passes, "flip": pressure_solve}
     kernels = [sweep_particles] + [own[s] for s in solvers or () if s in own]
     try:
         return any(not kernel._cache._cache_file._load_index() for kernel in kernels)

@@ -39,9 +39,9 @@ def test_bench_perf_writes_its_report(tmp_path):
     out = run(quick=True, out=str(tmp_path), counts=(400, 800), frames=1, memory_counts=(400,), pool=300, rounds=3)
     folder = tmp_path / "perf"
     data = json.loads((folder / "results.json").read_text())
-    # both solvers at both counts
+    # every solver at both counts
     assert [(r["solver"], r["particles"] > 600) for r in data["scaling"]] == [
-        ("clavet", False), ("clavet", True), ("pbf", False), ("pbf", True)]
+        ("clavet", False), ("clavet", True), ("pbf", False), ("pbf", True), ("flip", False), ("flip", True)]
     # each count's row is its median round
     for row in data["scaling"]:
         assert sorted(row["rounds_ms_per_frame"])[1] == row["ms_per_frame"]

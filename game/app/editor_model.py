@@ -582,7 +582,7 @@ def level_fields(level: Level) -> list[Field]:
         *_vec_fields("world.gravity", "gravity", world.gravity),
         Field("world.bounds", "bounds", "choice", world.bounds, ("closed", "open")),
         Field("fluid.preset", "fluid", "choice", fluid.preset, ("water", "honey")),
-        Field("fluid.solver", "solver", "choice", fluid.solver, ("clavet", "pbf")),
+        Field("fluid.solver", "solver", "choice", fluid.solver, ("clavet", "pbf", "flip")),
         Field("fluid.spacing", "spacing (m)", "number", fluid.spacing),
     ]
 

@@ -52,6 +52,7 @@ CASES = (
 
 
 def _level(case: Case, solver: str, spacing: float, iterations: int | None):
+    from game.fluid.presets import parameter_table
     from game.level import load_level
 
     level = load_level(LEVELS / case.level)
@@ -60,7 +61,8 @@ def _level(case: Case, solver: str, spacing: float, iterations: int | None):
     if iterations is not None:
         params["iterations"] = float(iterations)
     # the cases measure the solver: water that has settled must not stop being measured by sleeping
-    params["sleep_speed"] = 0.0
+    if "sleep_speed" in parameter_table(solver):
+        params["sleep_speed"] = 0.0
     fluid = replace(fluid, params=tuple(sorted(params.items())))
     return replace(level, fluid=fluid)
 

@@ -38,9 +38,9 @@ PHASES = ("grid", "contacts", "solver", "sweep", "coupling", "bodies", "zones", 
 SPACING = 0.02
 
 
-# the dam break's scaling is timed with both solvers: clavet (the format's default and the honey
-# level's) and pbf (the water levels')
-TIMED_SOLVERS = ("clavet", "pbf")
+# the dam break's scaling is timed with every solver: clavet (the format's default and the honey
+# level's), pbf (the water levels') and flip (the grid projection, docs/solvers.md)
+TIMED_SOLVERS = ("clavet", "pbf", "flip")
 
 
 def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = SPACING,

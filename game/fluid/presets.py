@@ -65,6 +65,18 @@ SOLVER_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
         Parameter("scorr_dq", 0.0, 0.9, "artificial pressure reference distance, in kernel radii"),
         Parameter("vorticity", 0.0, 1.0, "vorticity confinement strength (0: off)"),
     ),
+    # FLIP / PIC on a MAC grid with a pressure solve (game/fluid/flip.py); no neighbour pairs, so
+    # no kernel of its own: the cell is kernel_scale spacings wide and the CFL limit counts cells
+    "flip": (
+        Parameter("kernel_scale", 1.2, 4.0, "grid cell width in particle spacings"),
+        Parameter("friction", 0.0, 1.0, "tangential slip lost on contact with a collider per step"),
+        Parameter("substeps", 1, 32, "fluid substeps per simulation step (more when the CFL limit asks)", integer=True),
+        Parameter("cfl", 0.05, 3.0, "largest move per substep, in cells"),
+        Parameter("flip", 0.0, 1.0, "share of FLIP (a particle keeps its velocity plus the grid's change) over PIC"),
+        Parameter("volume_correction", 0.0, 1.0, "share of a cell's surplus (inner cells: lack) undone a substep"),
+        Parameter("iterations", 1, 1000, "most conjugate gradient iterations of the pressure solve", integer=True),
+        Parameter("tolerance", 0.0, 0.1, "relative residual at which the pressure solve stops"),
+    ),
 }
 
 SOLVERS = tuple(SOLVER_PARAMETERS)
@@ -107,6 +119,16 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "scorr_dq": 0.2,
             "xsph": 0.01,
             "vorticity": 0.0,
+        },
+        "flip": {
+            "kernel_scale": 2.0,
+            "friction": 0.1,
+            "substeps": 1,
+            "cfl": 1.0,
+            "flip": 0.95,
+            "volume_correction": 0.5,
+            "iterations": 200,
+            "tolerance": 1e-5,
         },
     },
     "honey": {

@@ -1,0 +1,831 @@
+"""A grid pressure projection for the particles: FLIP blended with PIC on a MAC grid.
+
+The particle solvers (Clavet, PBF) make the water incompressible through its particle pairs: five
+or more neighbour passes a substep, and a substep that may move a particle only a share of the
+kernel radius. This solver carries the particles' velocities to the faces of a staggered grid of
+cells ``kernel_scale`` spacings wide, makes that velocity field divergence free there (one
+pressure solve over the water's cells, conjugate gradients with a modified incomplete Cholesky
+preconditioner), and brings the change back to the particles. A particle's part is two transfers
+to a few faces; the substep is limited by the cells a particle crosses (``cfl``, in cells).
+
+The level's colliders are faces of the grid: a face is closed when the line between the centres
+of its two cells meets a collider or either centre lies inside one, found with the swept clamp's
+own queries (the static colliders once, the moving bodies every substep, in their boxes). A
+closed face moves with what closes it, so a body pushes the water; the pressure on a body's closed
+faces is what the water gives it (buoyancy, a jet's push), summed into the Simulation's body
+impulses. The particles still move by the swept clamp, so none passes through a wall.
+
+A grid projection keeps the grid's cells from compressing, not the particles: they drift into
+clusters and lose volume over time. Cells holding more particles than at rest get a divergence
+that moves the excess out (``volume_correction``: the share of it removed a substep).
+
+One step (the Simulation's substep, after the prediction ``v += g dt, x += v dt``):
+
+1. the particles' velocities (and their mass, for the cells' density) go to the faces, from
+   where the particles were at the start of the substep;
+2. the faces closed by colliders take the colliders' velocity; the open ones with no particle
+   near take their neighbours' (two layers), and this is the field before the solve;
+3. the pressure solve makes the water's cells divergence free (plus the volume correction);
+4. each particle's velocity becomes ``flip`` x (its own + the field's change) + (1 - ``flip``) x
+   the field, and it moves with the field (midpoint rule) from where it started;
+5. after the Simulation's swept clamp, a particle the clamp did not stop keeps that velocity
+   (:meth:`FlipSolver.viscosity`); a stopped one keeps the clamp's.
+
+Every kernel is a serial loop or gathers only: the same bits for any thread count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from game.physics.sweep import deepest_overlap, earliest_hit
+
+OPEN = 0
+CLOSED = 1
+INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside (the
+# overlap query skips a polygon whose box is not nearer than its threshold: 0 would skip them all)
+
+
+@nb.njit(cache=True, _nrt=False)
+def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_owner, v_closed, v_owner,
+             kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
+             origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
+    """Close the cells ``[i0, i1) x [j0, j1)`` whose centre is inside a collider and the faces
+    around them whose two centres a collider separates (only ever closes: a first pass over the
+    static colliders, then the moving ones over the static result). ``*_owner`` is the body that
+    closes it, -1 a static collider or the grid's edge."""
+    i0 = max(i0, 0)
+    j0 = max(j0, 0)
+    i1 = min(i1, nx)
+    j1 = min(j1, ny)
+    for i in range(i0, i1):
+        for j in range(j0, j1):
+            cx = ox + (i + 0.5) * dx
+            cy = oy + (j + 0.5) * dx
+            _, _, _, k = deepest_overlap(cx, cy, INSIDE, kind, radius, a, b, vertices, vertex_start, vertex_count,
+                                         outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx,
+                                         gny, moving, body_current)
+            if k >= 0 and not solid[i, j]:
+                solid[i, j] = 1
+                cell_owner[i, j] = body[k]
+    # u faces (i, j) lie between cells (i - 1, j) and (i, j); v faces (i, j) between (i, j - 1) and (i, j)
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1):
+            if u_closed[i, j]:
+                continue
+            if i == 0 or i == nx:
+                u_closed[i, j] = CLOSED
+                u_owner[i, j] = -1
+                continue
+            if solid[i - 1, j] or solid[i, j]:
+                u_closed[i, j] = CLOSED
+                u_owner[i, j] = cell_owner[i - 1, j] if solid[i - 1, j] else cell_owner[i, j]
+                continue
+            sx = ox + (i - 0.5) * dx
+            sy = oy + (j + 0.5) * dx
+            _, _, _, _, _, k = earliest_hit(sx, sy, sx + dx, sy, False, 0.0, kind, radius, a, b, vertices,
+                                            vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
+                                            origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
+                                            body_current)
+            if k >= 0:
+                u_closed[i, j] = CLOSED
+                u_owner[i, j] = body[k]
+    for i in range(i0, i1):
+        for j in range(j0, j1 + 1):
+            if v_closed[i, j]:
+                continue
+            if j == 0 or j == ny:
+                v_closed[i, j] = CLOSED
+                v_owner[i, j] = -1
+                continue
+            if solid[i, j - 1] or solid[i, j]:
+                v_closed[i, j] = CLOSED
+                v_owner[i, j] = cell_owner[i, j - 1] if solid[i, j - 1] else cell_owner[i, j]
+                continue
+            sx = ox + (i + 0.5) * dx
+            sy = oy + (j - 0.5) * dx
+            _, _, _, _, _, k = earliest_hit(sx, sy, sx, sy + dx, False, 0.0, kind, radius, a, b, vertices,
+                                            vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
+                                            origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
+                                            body_current)
+            if k >= 0:
+                v_closed[i, j] = CLOSED
+                v_owner[i, j] = body[k]
+
+
+@nb.njit(cache=True, inline="always")
+def _weights(f):
+    """Cell index and the linear weight of the next node for a position ``f`` in node units."""
+    i = int(math.floor(f))
+    return i, f - i
+
+
+@nb.njit(cache=True, _nrt=False)
+def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell):
+    """Each particle's velocity onto the faces (bilinear weights; ``u``, ``v`` end as the weighted
+    means), its weight onto the cells' centres (``mass``: particles per cell) and its cell
+    (``cell[i, j]`` counts the particles in it)."""
+    u[:, :] = 0.0
+    uw[:, :] = 0.0
+    v[:, :] = 0.0
+    vw[:, :] = 0.0
+    mass[:, :] = 0.0
+    cell[:, :] = 0
+    inv = 1.0 / dx
+    for p in range(n):
+        x = (position[p, 0] - ox) * inv
+        y = (position[p, 1] - oy) * inv
+        # u faces sit at (i, j + 1/2)
+        i, tx = _weights(x)
+        j, ty = _weights(y - 0.5)
+        if 0 <= i and i + 1 <= nx and 0 <= j and j + 1 < ny:
+            w00 = (1.0 - tx) * (1.0 - ty)
+            w10 = tx * (1.0 - ty)
+            w01 = (1.0 - tx) * ty
+            w11 = tx * ty
+            vx = velocity[p, 0]
+            u[i, j] += w00 * vx
+            uw[i, j] += w00
+            u[i + 1, j] += w10 * vx
+            uw[i + 1, j] += w10
+            u[i, j + 1] += w01 * vx
+            uw[i, j + 1] += w01
+            u[i + 1, j + 1] += w11 * vx
+            uw[i + 1, j + 1] += w11
+        # v faces at (i + 1/2, j)
+        i, tx = _weights(x - 0.5)
+        j, ty = _weights(y)
+        if 0 <= i and i + 1 < nx and 0 <= j and j + 1 <= ny:
+            w00 = (1.0 - tx) * (1.0 - ty)
+            w10 = tx * (1.0 - ty)
+            w01 = (1.0 - tx) * ty
+            w11 = tx * ty
+            vy = velocity[p, 1]
+            v[i, j] += w00 * vy
+            vw[i, j] += w00
+            v[i + 1, j] += w10 * vy
+            vw[i + 1, j] += w10
+            v[i, j + 1] += w01 * vy
+            vw[i, j + 1] += w01
+            v[i + 1, j + 1] += w11 * vy
+            vw[i + 1, j + 1] += w11
+        # cell centres at (i + 1/2, j + 1/2)
+        i, tx = _weights(x - 0.5)
+        j, ty = _weights(y - 0.5)
+        if 0 <= i and i + 1 < nx and 0 <= j and j + 1 < ny:
+            mass[i, j] += (1.0 - tx) * (1.0 - ty)
+            mass[i + 1, j] += tx * (1.0 - ty)
+            mass[i, j + 1] += (1.0 - tx) * ty
+            mass[i + 1, j + 1] += tx * ty
+        ci = int(math.floor(x))
+        cj = int(math.floor(y))
+        if 0 <= ci < nx and 0 <= cj < ny:
+            cell[ci, cj] += 1
+    for i in range(nx + 1):
+        for j in range(ny):
+            if uw[i, j] > 0.0:
+                u[i, j] /= uw[i, j]
+    for i in range(nx):
+        for j in range(ny + 1):
+            if vw[i, j] > 0.0:
+                v[i, j] /= vw[i, j]
+
+
+@nb.njit(cache=True, _nrt=False)
+def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current):
+    """A closed face moves with what closes it: a static collider not at all, a body with its
+    velocity at the face's centre over this substep (its transforms before and after it)."""
+    inv = 1.0 / dt
+    for i in range(nx + 1):
+        for j in range(ny):
+            if u_closed[i, j]:
+                q = u_owner[i, j]
+                if q < 0:
+                    u[i, j] = 0.0
+                else:
+                    omega = (body_current[q, 2] - body_previous[q, 2]) * inv
+                    y = oy + (j + 0.5) * dx
+                    u[i, j] = (body_current[q, 0] - body_previous[q, 0]) * inv - omega * (y - body_current[q, 1])
+    for i in range(nx):
+        for j in range(ny + 1):
+            if v_closed[i, j]:
+                q = v_owner[i, j]
+                if q < 0:
+                    v[i, j] = 0.0
+                else:
+                    omega = (body_current[q, 2] - body_previous[q, 2]) * inv
+                    x = ox + (i + 0.5) * dx
+                    v[i, j] = (body_current[q, 1] - body_previous[q, 1]) * inv + omega * (x - body_current[q, 0])
+
+
+@nb.njit(cache=True, _nrt=False)
+def extrapolate(nx, ny, u, u_known, v, v_known, layers):
+    """Give the open faces no particle or fluid cell defines (``*_known`` 0) the mean of their
+    known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face)."""
+    for layer in range(layers):
+        mark = 2 + layer
+        for i in range(1, nx):
+            for j in range(ny):
+                if u_known[i, j]:
+                    continue
+                total = 0.0
+                count = 0
+                if u_known[i - 1, j] and u_known[i - 1, j] < mark:
+                    total += u[i - 1, j]
+                    count += 1
+                if u_known[i + 1, j] and u_known[i + 1, j] < mark:
+                    total += u[i + 1, j]
+                    count += 1
+                if j > 0 and u_known[i, j - 1] and u_known[i, j - 1] < mark:
+                    total += u[i, j - 1]
+                    count += 1
+                if j + 1 < ny and u_known[i, j + 1] and u_known[i, j + 1] < mark:
+                    total += u[i, j + 1]
+                    count += 1
+                if count:
+                    u[i, j] = total / count
+                    u_known[i, j] = mark
+        for i in range(nx):
+            for j in range(1, ny):
+                if v_known[i, j]:
+                    continue
+                total = 0.0
+                count = 0
+                if v_known[i, j - 1] and v_known[i, j - 1] < mark:
+                    total += v[i, j - 1]
+                    count += 1
+                if v_known[i, j + 1] and v_known[i, j + 1] < mark:
+                    total += v[i, j + 1]
+                    count += 1
+                if i > 0 and v_known[i - 1, j] and v_known[i - 1, j] < mark:
+                    total += v[i - 1, j]
+                    count += 1
+                if i + 1 < nx and v_known[i + 1, j] and v_known[i + 1, j] < mark:
+                    total += v[i + 1, j]
+                    count += 1
+                if count:
+                    v[i, j] = total / count
+                    v_known[i, j] = mark
+
+
+@nb.njit(cache=True, _nrt=False)
+def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, stage):
+    """Which faces hold a value before extrapolation: closed ones, and open ones a particle
+    reached (``stage`` 0, before the solve) or next to a water cell (1, after it). For the
+    field's change (2) a face a static collider closes has none: it takes the water's beside it,
+    so a particle next to a wall gets the same change as one a cell away (a wall's own zero
+    would leave it the gravity the solve took from the water, substep after substep)."""
+    for i in range(nx + 1):
+        for j in range(ny):
+            if u_closed[i, j]:
+                u_known[i, j] = 0 if (stage == 2 and u_owner[i, j] < 0) else 1
+            elif stage > 0:
+                u_known[i, j] = 1 if (fluid[i - 1, j] or fluid[i, j]) else 0
+            else:
+                u_known[i, j] = 1 if uw[i, j] > 0.0 else 0
+    for i in range(nx):
+        for j in range(ny + 1):
+            if v_closed[i, j]:
+                v_known[i, j] = 0 if (stage == 2 and v_owner[i, j] < 0) else 1
+            elif stage > 0:
+                v_known[i, j] = 1 if (fluid[i, j - 1] or fluid[i, j]) else 0
+            else:
+                v_known[i, j] = 1 if vw[i, j] > 0.0 else 0
+
+
+@nb.njit(cache=True, _nrt=False)
+def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
+            correction, tolerance, max_iterations, fluid, theta, pressure, index, ci, cj, left, right, down, up, diag,
+            rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_far, body_inverse, body_current, body_sum,
+            scale, result):
+    """Make the water's cells divergence free: solve for the pressure (in units of
+    ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
+    faces without flow through them; then subtract its gradient from the open faces next to water.
+
+    A dynamic body's closed faces are unknowns of the same solve (the variational coupling of
+    rigid bodies): the pressure in the water's cells beside them changes the body's velocity by
+    ``body_inverse`` (1 / mass, 1 / mass, 1 / moment) times its impulse (``scale`` = rho dx^2 times
+    the pressure, into the face), and the face then moves with the body. The system stays
+    symmetric and positive: each body adds W^T M^-1 W to the cells' matrix. ``body_sum`` ends as
+    each body's impulse (x, y, torque); its closed faces move with its new velocity.
+
+    A cell holding more particles than ``rest_mass`` (its centre's share of them) is asked to
+    expand by ``correction`` of its excess this substep. ``result`` gets the iterations, the
+    relative residual, the largest and the mean excess density of the water's cells."""
+    m = 0
+    for i in range(nx):
+        for j in range(ny):
+            fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
+            index[i, j] = -1
+            if fluid[i, j]:
+                index[i, j] = m
+                m += 1
+                theta[i, j] = _surface_share(mass[i, j] / rest_mass)
+    worst = 0.0
+    total = 0.0
+    entries = 0
+    for i in range(nx):
+        for j in range(ny):
+            k = index[i, j]
+            if k < 0:
+                continue
+            ci[k] = i
+            cj[k] = j
+            left[k] = -1
+            right[k] = -1
+            down[k] = -1
+            up[k] = -1
+            e = 0.0
+            # each face: open (a neighbour or air), or closed by a dynamic body (an entry: the
+            # cell's outward normal s and the face's velocity per body velocity, w = s J)
+            air = 1.0 / theta[i, j]  # a face to an air cell: the surface lies theta of the way to its centre
+            if not u_closed[i, j]:
+                e += 1.0 if index[i - 1, j] >= 0 else air
+                left[k] = index[i - 1, j]
+            elif u_owner[i, j] >= 0 and body_inverse[u_owner[i, j], 0] > 0.0:
+                q = u_owner[i, j]
+                entry_cell[entries] = k
+                entry_body[entries] = q
+                entry_w[entries, 0] = -1.0
+                entry_w[entries, 1] = 0.0
+                entry_w[entries, 2] = oy_of(j, oy, dx, body_current, q)
+                entry_far[entries] = _index_at(index, i + 1, j, nx, ny)
+                entries += 1
+            if not u_closed[i + 1, j]:
+                e += 1.0 if index[i + 1, j] >= 0 else air
+                right[k] = index[i + 1, j]
+            elif u_owner[i + 1, j] >= 0 and body_inverse[u_owner[i + 1, j], 0] > 0.0:
+                q = u_owner[i + 1, j]
+                entry_cell[entries] = k
+                entry_body[entries] = q
+                entry_w[entries, 0] = 1.0
+                entry_w[entries, 1] = 0.0
+                entry_w[entries, 2] = -oy_of(j, oy, dx, body_current, q)
+                entry_far[entries] = _index_at(index, i - 1, j, nx, ny)
+                entries += 1
+            if not v_closed[i, j]:
+                e += 1.0 if index[i, j - 1] >= 0 else air
+                down[k] = index[i, j - 1]
+            elif v_owner[i, j] >= 0 and body_inverse[v_owner[i, j], 0] > 0.0:
+                q = v_owner[i, j]
+                entry_cell[entries] = k
+                entry_body[entries] = q
+                entry_w[entries, 0] = 0.0
+                entry_w[entries, 1] = -1.0
+                entry_w[entries, 2] = -(ox_of(i, ox, dx, body_current, q))
+                entry_far[entries] = _index_at(index, i, j + 1, nx, ny)
+                entries += 1
+            if not v_closed[i, j + 1]:
+                e += 1.0 if index[i, j + 1] >= 0 else air
+                up[k] = index[i, j + 1]
+            elif v_owner[i, j + 1] >= 0 and body_inverse[v_owner[i, j + 1], 0] > 0.0:
+                q = v_owner[i, j + 1]
+                entry_cell[entries] = k
+                entry_body[entries] = q
+                entry_w[entries, 0] = 0.0
+                entry_w[entries, 1] = 1.0
+                entry_w[entries, 2] = ox_of(i, ox, dx, body_current, q)
+                entry_far[entries] = _index_at(index, i, j - 1, nx, ny)
+                entries += 1
+            diag[k] = e
+            excess = mass[i, j] / rest_mass - 1.0
+            if excess > worst:
+                worst = excess
+            total += abs(excess) if excess > 0.0 else 0.0
+            # a cell below its share of particles contracts only inside the water (at the surface
+            # a cell is partly air)
+            inner = (_filled(i - 1, j, nx, ny, cell, solid) and _filled(i + 1, j, nx, ny, cell, solid)
+                     and _filled(i, j - 1, nx, ny, cell, solid) and _filled(i, j + 1, nx, ny, cell, solid))
+            lowest = -0.5 if inner else 0.0
+            source = correction * min(max(excess, lowest), 1.0) * dx / dt
+            rhs[k] = source - (u[i + 1, j] - u[i, j] + v[i, j + 1] - v[i, j])
+    for e in range(entries):
+        if diag[entry_cell[e]] == 0.0:
+            diag[entry_cell[e]] = 1e-300  # a cell closed all round but by a body still has an unknown
+    tau = 0.97
+    for k in range(m):
+        e = diag[k]
+        if e <= 1e-300:
+            pc[k] = 1.0
+            continue
+        left_k = left[k]
+        if left_k >= 0:
+            e -= pc[left_k] * pc[left_k] * (1.0 + tau * (1.0 if up[left_k] >= 0 else 0.0))
+        down_k = down[k]
+        if down_k >= 0:
+            e -= pc[down_k] * pc[down_k] * (1.0 + tau * (1.0 if right[down_k] >= 0 else 0.0))
+        if e < 0.25 * diag[k]:
+            e = diag[k]
+        pc[k] = 1.0 / math.sqrt(e)
+    r0 = 0.0
+    for k in range(m):
+        x[k] = 0.0
+        res[k] = rhs[k] if diag[k] > 0.0 else 0.0
+        r0 = max(r0, abs(res[k]))
+    iterations = 0
+    relative = 0.0
+    if m > 0 and r0 > 0.0:
+        sigma = _precondition(m, res, z, pc, left, right, down, up)
+        for k in range(m):
+            d[k] = z[k]
+        while iterations < max_iterations:
+            iterations += 1
+            dot = _multiply(m, d, az, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w,
+                            body_inverse, body_sum, scale)
+            if dot <= 0.0:
+                break
+            alpha = sigma / dot
+            largest = 0.0
+            for k in range(m):
+                x[k] += alpha * d[k]
+                res[k] -= alpha * az[k]
+                largest = max(largest, abs(res[k]))
+            relative = largest / r0
+            if relative <= tolerance:
+                break
+            fresh = _precondition(m, res, z, pc, left, right, down, up)
+            beta = fresh / sigma
+            sigma = fresh
+            for k in range(m):
+                d[k] = z[k] + beta * d[k]
+    for i in range(nx):
+        for j in range(ny):
+            pressure[i, j] = 0.0
+    for k in range(m):
+        pressure[ci[k], cj[k]] = x[k]
+    for i in range(1, nx):
+        for j in range(ny):
+            if u_closed[i, j]:
+                continue
+            if fluid[i - 1, j] and fluid[i, j]:
+                u[i, j] -= pressure[i, j] - pressure[i - 1, j]
+            elif fluid[i - 1, j]:
+                u[i, j] += pressure[i - 1, j] / theta[i - 1, j]
+            elif fluid[i, j]:
+                u[i, j] -= pressure[i, j] / theta[i, j]
+    for i in range(nx):
+        for j in range(1, ny):
+            if v_closed[i, j]:
+                continue
+            if fluid[i, j - 1] and fluid[i, j]:
+                v[i, j] -= pressure[i, j] - pressure[i, j - 1]
+            elif fluid[i, j - 1]:
+                v[i, j] += pressure[i, j - 1] / theta[i, j - 1]
+            elif fluid[i, j]:
+                v[i, j] -= pressure[i, j] / theta[i, j]
+    # each body's impulse, and its closed faces move with the velocity it gives. The solve's
+    # pressure lies at the cells' centres, half a cell off the face: on the face it is taken
+    # linearly from the cell and the next one away from the face (in still water the pressure
+    # at the centre is rho g dx / 2 too high, and a floating body would sit that much too high)
+    body_sum[:, :] = 0.0
+    for e in range(entries):
+        q = entry_body[e]
+        k = entry_cell[e]
+        value = x[k]
+        far = entry_far[e]
+        if far >= 0:
+            value = 1.5 * x[k] - 0.5 * x[far]
+        value *= scale
+        for c in range(3):
+            body_sum[q, c] += entry_w[e, c] * value
+    for i in range(nx + 1):
+        for j in range(ny):
+            q = u_owner[i, j]
+            if u_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
+                u[i, j] += body_sum[q, 0] * body_inverse[q, 0] - oy_of(j, oy, dx, body_current, q) * body_sum[q, 2] * \
+                    body_inverse[q, 2]
+    for i in range(nx):
+        for j in range(ny + 1):
+            q = v_owner[i, j]
+            if v_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
+                v[i, j] += body_sum[q, 1] * body_inverse[q, 1] + ox_of(i, ox, dx, body_current, q) * body_sum[q, 2] * \
+                    body_inverse[q, 2]
+    result[0] = iterations
+    result[1] = relative
+    result[2] = worst
+    result[3] = total / m if m > 0 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def oy_of(j, oy, dx, body_current, q):
+    """Height of row ``j``'s cell centres above body ``q``'s centre."""
+    return oy + (j + 0.5) * dx - body_current[q, 1]
+
+
+@nb.njit(cache=True, inline="always")
+def ox_of(i, ox, dx, body_current, q):
+    """The same across, for column ``i``."""
+    return ox + (i + 0.5) * dx - body_current[q, 0]
+
+
+@nb.njit(cache=True, _nrt=False)
+def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w, body_inverse,
+              body_sum, scale):
+    """out = (A + W^T M^-1 W scale) d; returns d . out."""
+    for k in range(m):
+        t = diag[k] * d[k]
+        if left[k] >= 0:
+            t -= d[left[k]]
+        if right[k] >= 0:
+            t -= d[right[k]]
+        if down[k] >= 0:
+            t -= d[down[k]]
+        if up[k] >= 0:
+            t -= d[up[k]]
+        out[k] = t
+    if entries > 0:
+        body_sum[:, :] = 0.0
+        for e in range(entries):
+            q = entry_body[e]
+            value = d[entry_cell[e]]
+            for c in range(3):
+                body_sum[q, c] += entry_w[e, c] * value
+        for q in range(body_sum.shape[0]):
+            for c in range(3):
+                body_sum[q, c] *= body_inverse[q, c] * scale
+        for e in range(entries):
+            q = entry_body[e]
+            out[entry_cell[e]] += (entry_w[e, 0] * body_sum[q, 0] + entry_w[e, 1] * body_sum[q, 1]
+                                   + entry_w[e, 2] * body_sum[q, 2])
+    dot = 0.0
+    for k in range(m):
+        dot += out[k] * d[k]
+    return dot
+
+
+@nb.njit(cache=True, inline="always")
+def _surface_share(filled):
+    """Where the water's surface lies, from a cell's centre toward an air cell's, as a share of the
+    way (the ghost fluid boundary: the air's zero pressure there instead of at the air cell's
+    centre). ``filled`` is the cell's particles over its rest share: bilinear weights give a
+    full cell below with the surface s cells above the centre 1 - (1 - s)^2 / 2, and (1 + s)^2 / 2
+    for a surface below it (s < 0). Kept within [0.2, 1] (a surface nearer the centre would make
+    the solve stiff)."""
+    f = min(max(filled, 0.0), 1.0)
+    if f >= 0.5:
+        s = 1.0 - math.sqrt(2.0 * (1.0 - f))
+    else:
+        s = math.sqrt(2.0 * f) - 1.0
+    return min(max(s + 0.0, 0.2), 1.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _index_at(index, i, j, nx, ny):
+    """The unknown of cell (i, j), -1 for air, a solid or outside the grid."""
+    if i < 0 or j < 0 or i >= nx or j >= ny:
+        return -1
+    return index[i, j]
+
+
+@nb.njit(cache=True, inline="always")
+def _filled(i, j, nx, ny, cell, solid):
+    """Cell (i, j) holds water or is solid (outside the grid counts as solid)."""
+    if i < 0 or j < 0 or i >= nx or j >= ny:
+        return True
+    return cell[i, j] > 0 or solid[i, j] != 0
+
+
+@nb.njit(cache=True, _nrt=False)
+def _precondition(m, res, z, pc, left, right, down, up):
+    """z = M^-1 res for the MIC(0) factor ``pc`` (cells in column order: left and down come
+    first); returns z . res."""
+    for k in range(m):
+        t = res[k]
+        if left[k] >= 0:
+            t += z[left[k]] * pc[left[k]]
+        if down[k] >= 0:
+            t += z[down[k]] * pc[down[k]]
+        z[k] = t * pc[k]
+    for k in range(m - 1, -1, -1):
+        t = z[k]
+        if right[k] >= 0:
+            t += z[right[k]] * pc[k]
+        if up[k] >= 0:
+            t += z[up[k]] * pc[k]
+        z[k] = t * pc[k]
+    total = 0.0
+    for k in range(m):
+        total += z[k] * res[k]
+    return total
+
+
+@nb.njit(cache=True, inline="always")
+def _sample(field, fx, fy):
+    """Bilinear value of a face array at node coordinates (fx, fy), clamped to its extent."""
+    ni = field.shape[0]
+    nj = field.shape[1]
+    i = int(math.floor(fx))
+    j = int(math.floor(fy))
+    i = min(max(i, 0), ni - 2)
+    j = min(max(j, 0), nj - 2)
+    tx = min(max(fx - i, 0.0), 1.0)
+    ty = min(max(fy - j, 0.0), 1.0)
+    return ((1.0 - tx) * (1.0 - ty) * field[i, j] + tx * (1.0 - ty) * field[i + 1, j]
+            + (1.0 - tx) * ty * field[i, j + 1] + tx * ty * field[i + 1, j + 1])
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def to_particles(start, stop, position, previous, velocity, target, new_velocity, ox, oy, dx, dt, u, v, du, dv,
+                 flip):
+    """Each particle's new velocity (FLIP: its own plus the field's change, blended with the field's
+    own, PIC) and its move with the field from where it started (midpoint rule)."""
+    inv = 1.0 / dx
+    for p in range(start, stop):
+        x = (previous[p, 0] - ox) * inv
+        y = (previous[p, 1] - oy) * inv
+        gu = _sample(u, x, y - 0.5)
+        gv = _sample(v, x - 0.5, y)
+        new_velocity[p, 0] = flip * (velocity[p, 0] + _sample(du, x, y - 0.5)) + (1.0 - flip) * gu
+        new_velocity[p, 1] = flip * (velocity[p, 1] + _sample(dv, x - 0.5, y)) + (1.0 - flip) * gv
+        mx = x + 0.5 * dt * gu * inv
+        my = y + 0.5 * dt * gv * inv
+        target[p, 0] = previous[p, 0] + dt * _sample(u, mx, my - 0.5)
+        target[p, 1] = previous[p, 1] + dt * _sample(v, mx - 0.5, my)
+        position[p, 0] = target[p, 0]
+        position[p, 1] = target[p, 1]
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def keep_unstopped(start, stop, position, target, velocity, new_velocity):
+    """A particle the swept clamp left where the field moved it keeps its FLIP velocity."""
+    for p in range(start, stop):
+        if position[p, 0] == target[p, 0] and position[p, 1] == target[p, 1]:
+            velocity[p, 0] = new_velocity[p, 0]
+            velocity[p, 1] = new_velocity[p, 1]
+
+
+class FlipSolver:
+    """FLIP / PIC on a MAC grid of cells ``kernel_scale`` spacings wide (module docstring).
+
+    ``params`` are the resolved values of :data:`game.fluid.presets.SOLVER_PARAMETERS["flip"]`.
+    ``max_density_error`` and ``mean_density_error`` are the water cells' largest and mean excess
+    of particles over their rest share (bilinear weights onto the cells' centres), each substep.
+    :meth:`attach` gives it the level's colliders and the domain before the first step.
+    """
+
+    name = "flip"
+    uses_colliders = True  # the Simulation calls attach() and passes the bodies' transforms to relax()
+
+    def __init__(self, spacing: float, params: dict[str, float]):
+        self.spacing = float(spacing)
+        self.params = dict(params)
+        self.kernel_radius = params["kernel_scale"] * spacing  # the cell size
+        self.flip = float(params["flip"])
+        self.correction = float(params["volume_correction"])
+        self.tolerance = float(params["tolerance"])
+        self.iterations = int(params["iterations"])
+        self.rest_mass = (self.kernel_radius / self.spacing) ** 2
+        self.max_density_error = 0.0
+        self.mean_density_error = 0.0
+        self.last_iterations = 0
+        self.last_residual = 0.0
+        self.capacity = 0
+        self.colliders = None
+        self.result = np.zeros(4)
+
+    def attach(self, colliders, lower, upper) -> None:
+        """Lay the grid over ``lower``-``upper`` and close the faces the static colliders close."""
+        dx = self.kernel_radius
+        self.colliders = colliders
+        self.origin = (float(lower[0]), float(lower[1]))
+        self.nx = nx = max(2, int(math.ceil((upper[0] - lower[0]) / dx)))
+        self.ny = ny = max(2, int(math.ceil((upper[1] - lower[1]) / dx)))
+        self.solid_static = np.zeros((nx, ny), np.int8)
+        self.owner_static = np.full((nx, ny), -1, np.int32)
+        self.u_closed_static = np.zeros((nx + 1, ny), np.int8)
+        self.u_owner_static = np.full((nx + 1, ny), -1, np.int32)
+        self.v_closed_static = np.zeros((nx, ny + 1), np.int8)
+        self.v_owner_static = np.full((nx, ny + 1), -1, np.int32)
+        c = colliders
+        none_moving = np.zeros(0, np.int64)
+        self.no_bodies = np.zeros((1, 4))
+        classify(0, nx, 0, ny, self.origin[0], self.origin[1], dx, nx, ny, self.solid_static, self.owner_static,
+                 self.u_closed_static, self.u_owner_static, self.v_closed_static, self.v_owner_static, *self._shapes(c),
+                 c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
+                 self.no_bodies)
+        self.no_static = np.zeros_like(c.cell_start)
+        self.solid = self.solid_static.copy()
+        self.owner = self.owner_static.copy()
+        self.u_closed = self.u_closed_static.copy()
+        self.u_owner = self.u_owner_static.copy()
+        self.v_closed = self.v_closed_static.copy()
+        self.v_owner = self.v_owner_static.copy()
+        self.u = np.zeros((nx + 1, ny))
+        self.uw = np.zeros_like(self.u)
+        self.u_old = np.zeros_like(self.u)
+        self.u_known = np.zeros((nx + 1, ny), np.int8)
+        self.v = np.zeros((nx, ny + 1))
+        self.vw = np.zeros_like(self.v)
+        self.v_old = np.zeros_like(self.v)
+        self.v_known = np.zeros((nx, ny + 1), np.int8)
+        self.mass = np.zeros((nx, ny))
+        self.cell = np.zeros((nx, ny), np.int32)
+        self.fluid = np.zeros((nx, ny), np.int8)
+        self.pressure = np.zeros((nx, ny))
+        self.theta = np.ones((nx, ny))
+        self.index = np.zeros((nx, ny), np.int64)
+        cells = nx * ny
+        self.system = (np.zeros(cells, np.int64), np.zeros(cells, np.int64)) + tuple(
+            np.zeros(cells, np.int64) for _ in range(4)) + tuple(np.zeros(cells) for _ in range(8))
+        faces = (nx + 1) * ny + nx * (ny + 1)
+        self.entries = (np.zeros(faces, np.int64), np.zeros(faces, np.int64), np.zeros((faces, 3)),
+                        np.zeros(faces, np.int64))
+        self.body_sum = np.zeros((1, 3))
+
+    @staticmethod
+    def _shapes(c):
+        return c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body
+
+    def _reserve(self, capacity: int) -> None:
+        if capacity <= self.capacity:
+            return
+        self.capacity = capacity
+        self.target = np.zeros((capacity, 2))
+        self.new_velocity = np.zeros((capacity, 2))
+
+    def _close_bodies(self, body_current) -> None:
+        """The static faces again, then those the moving bodies close now (each in its box)."""
+        c = self.colliders
+        self.solid[:] = self.solid_static
+        self.owner[:] = self.owner_static
+        self.u_closed[:] = self.u_closed_static
+        self.u_owner[:] = self.u_owner_static
+        self.v_closed[:] = self.v_closed_static
+        self.v_owner[:] = self.v_owner_static
+        if c.moving.shape[0] == 0:
+            return
+        dx = self.kernel_radius
+        ox, oy = self.origin
+        for q in np.unique(c.body[c.moving]):
+            x, y, _, reach = body_current[q]
+            i0 = int(math.floor((x - reach - ox) / dx)) - 1
+            i1 = int(math.floor((x + reach - ox) / dx)) + 2
+            j0 = int(math.floor((y - reach - oy) / dx)) - 1
+            j1 = int(math.floor((y + reach - oy) / dx)) + 2
+            if i1 <= 0 or j1 <= 0 or i0 >= self.nx or j0 >= self.ny:
+                continue
+            classify(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.owner, self.u_closed,
+                     self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), self.no_static, c.cell_shapes,
+                     c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
+
+    def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None, *,
+              body_previous=None, body_current=None, body_inverse=None, impulse=None, density=1000.0) -> None:
+        """One projection (module docstring, 1-4): moves the particles from ``previous`` with the
+        field and adds the pressure on the bodies' faces to ``impulse``."""
+        from game.threads import split
+
+        n = particles.count
+        self._reserve(particles.capacity)
+        dx = self.kernel_radius
+        ox, oy = self.origin
+        nx, ny = self.nx, self.ny
+        moving = body_current is not None and self.colliders.moving.shape[0] > 0
+        if moving:
+            self._close_bodies(body_current)
+        to_grid(n, particles.previous, particles.velocity, ox, oy, dx, nx, ny, self.u, self.uw, self.v, self.vw,
+                self.mass, self.cell)
+        if not moving:
+            body_previous = body_current = self.no_bodies
+        solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
+                       self.v_owner, body_previous, body_current)
+        known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
+                    self.v_known, self.fluid, 0)
+        extrapolate(nx, ny, self.u, self.u_known, self.v, self.v_known, 2)
+        self.u_old[:] = self.u
+        self.v_old[:] = self.v
+        if body_inverse is None or not moving:
+            body_inverse = self.no_bodies[:, :3]
+        if self.body_sum.shape[0] != body_inverse.shape[0]:
+            self.body_sum = np.zeros((body_inverse.shape[0], 3))
+        project(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
+                self.solid, self.cell, self.mass, self.rest_mass, self.correction, self.tolerance, self.iterations,
+                self.fluid, self.theta, self.pressure, self.index, *self.system, *self.entries, body_inverse,
+                body_current, self.body_sum, density * dx * dx, self.result)
+        self.last_iterations = int(self.result[0])
+        self.last_residual = float(self.result[1])
+        self.max_density_error = float(self.result[2])
+        self.mean_density_error = float(self.result[3])
+        known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
+                    self.v_known, self.fluid, 1)
+        extrapolate(nx, ny, self.u, self.u_known, self.v, self.v_known, 2)
+        # the field's change, for FLIP (u_old becomes du in place)
+        np.subtract(self.u, self.u_old, out=self.u_old)
+        np.subtract(self.v, self.v_old, out=self.v_old)
+        known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
+                    self.v_known, self.fluid, 2)
+        extrapolate(nx, ny, self.u_old, self.u_known, self.v_old, self.v_known, 2)
+        split(to_particles, n, particles.position, particles.previous, particles.velocity, self.target,
+              self.new_velocity, ox, oy, dx, dt, self.u, self.v, self.u_old, self.v_old, self.flip)
+        if moving and impulse is not None:
+            impulse[:self.body_sum.shape[0], 0:3] += self.body_sum
+
+    def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
+        """After the clamp and ``v = (x - x_prev) / dt``: the particles it did not stop keep their
+        FLIP velocity (module docstring, 5)."""
+        from game.threads import split
+
+        split(keep_unstopped, particles.count, particles.position, self.target, particles.velocity,
+              self.new_velocity)
