@@ -116,6 +116,47 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
                 v_owner[i, j] = body[k]
 
 
+@nb.njit(cache=True, _nrt=False)
+def open_share(ox, oy, dx, nx, ny, share, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+               cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
+    """Each cell centre's share of the particles a uniform water around it would give it, with the
+    static solids taking their part of its reach (bilinear weights, sampled 4 x 4 per cell): 7/8
+    next to a wall on a cell boundary, 1 in open water. Cells with no open sample keep 1."""
+    samples = 4
+    share[:, :] = 0.0
+    step = dx / samples
+    for i in range(nx):
+        for j in range(ny):
+            for si in range(samples):
+                for sj in range(samples):
+                    px = ox + i * dx + (si + 0.5) * step
+                    py = oy + j * dx + (sj + 0.5) * step
+                    _, _, _, k = deepest_overlap(px, py, INSIDE, kind, radius, a, b, vertices, vertex_start,
+                                                 vertex_count, outer, body, cell_start, cell_shapes, origin_x,
+                                                 origin_y, inv_cell, gnx, gny, moving, body_current)
+                    if k >= 0:
+                        continue
+                    # bilinear weights onto the four centres around the sample
+                    fx = (px - ox) / dx - 0.5
+                    fy = (py - oy) / dx - 0.5
+                    ci = int(math.floor(fx))
+                    cj = int(math.floor(fy))
+                    tx = fx - ci
+                    ty = fy - cj
+                    for di in range(2):
+                        for dj in range(2):
+                            ii = ci + di
+                            jj = cj + dj
+                            if 0 <= ii < nx and 0 <= jj < ny:
+                                w = (tx if di else 1.0 - tx) * (ty if dj else 1.0 - ty)
+                                share[ii, jj] += w
+    full = float(samples * samples)
+    for i in range(nx):
+        for j in range(ny):
+            value = share[i, j] / full
+            share[i, j] = value if value > 0.05 else 1.0
+
+
 @nb.njit(cache=True, inline="always")
 def _weights(f):
     """Cell index and the linear weight of the next node for a position ``f`` in node units."""
@@ -297,7 +338,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 
 @nb.njit(cache=True, _nrt=False)
-def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
+def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass, share,
             correction, tolerance, max_iterations, fluid, theta, pressure, index, ci, cj, left, right, down, up, diag,
             rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_far, body_inverse, body_current, body_sum,
             scale, result):
@@ -312,8 +353,9 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
     symmetric and positive: each body adds W^T M^-1 W to the cells' matrix. ``body_sum`` ends as
     each body's impulse (x, y, torque); its closed faces move with its new velocity.
 
-    A cell holding more particles than ``rest_mass`` (its centre's share of them) is asked to
-    expand by ``correction`` of its excess this substep. ``result`` gets the iterations, the
+    A cell holding more particles than ``rest_mass`` times its ``share`` (its centre's share of
+    them at rest, less what static solids take of its reach) is asked to expand by ``correction`` of
+    its excess this substep, and one inside the water with fewer to contract. ``result`` gets the iterations, the
     relative residual, the largest and the mean excess density of the water's cells."""
     m = 0
     for i in range(nx):
@@ -323,7 +365,7 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
             if fluid[i, j]:
                 index[i, j] = m
                 m += 1
-                theta[i, j] = _surface_share(mass[i, j] / rest_mass)
+                theta[i, j] = _surface_share(mass[i, j] / (rest_mass * share[i, j]))
     worst = 0.0
     total = 0.0
     entries = 0
@@ -391,7 +433,7 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
                 entry_far[entries] = _index_at(index, i, j - 1, nx, ny)
                 entries += 1
             diag[k] = e
-            excess = mass[i, j] / rest_mass - 1.0
+            excess = mass[i, j] / (rest_mass * share[i, j]) - 1.0
             if excess > worst:
                 worst = excess
             total += abs(excess) if excess > 0.0 else 0.0
@@ -706,6 +748,10 @@ class FlipSolver:
                  self.u_closed_static, self.u_owner_static, self.v_closed_static, self.v_owner_static, *self._shapes(c),
                  c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
                  self.no_bodies)
+        self.share = np.ones((nx, ny))
+        open_share(self.origin[0], self.origin[1], dx, nx, ny, self.share, *self._shapes(c), c.cell_start,
+                   c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
+                   self.no_bodies)
         self.no_static = np.zeros_like(c.cell_start)
         self.solid = self.solid_static.copy()
         self.owner = self.owner_static.copy()
@@ -801,9 +847,9 @@ class FlipSolver:
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
         project(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
-                self.solid, self.cell, self.mass, self.rest_mass, self.correction, self.tolerance, self.iterations,
-                self.fluid, self.theta, self.pressure, self.index, *self.system, *self.entries, body_inverse,
-                body_current, self.body_sum, density * dx * dx, self.result)
+                self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance,
+                self.iterations, self.fluid, self.theta, self.pressure, self.index, *self.system, *self.entries,
+                body_inverse, body_current, self.body_sum, density * dx * dx, self.result)
         self.last_iterations = int(self.result[0])
         self.last_residual = float(self.result[1])
         self.max_density_error = float(self.result[2])
