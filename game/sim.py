@@ -305,7 +305,7 @@ class Simulation:
         self.colliders = ColliderSet(shapes, lower, upper, max(2.0 * h, 0.05))
         self.on_grid = getattr(self.fluid, "uses_colliders", False)  # a grid solver: no pairs, no wall contacts
         if self.on_grid:
-            self.fluid.attach(self.colliders, lower, upper)
+            self.fluid.attach(self.colliders, lower, upper, self.gravity)
         self.has_bodies = bool(self.world.bodies)
         sleep_speed = float(self.params.get("sleep_speed", 0.0))
         self.sleep = Sleep(self.grid, sleep_speed, self.dt, h) if sleep_speed > 0.0 else None

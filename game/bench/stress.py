@@ -15,7 +15,7 @@ can never be (beyond a thin wall, past the apex of a corner). A run reports:
   leaves a closing gap one spacing wide): faster means energy came from nowhere;
 - ``energy_drift`` (the still tanks): the fluid's kinetic energy, averaged over the last quarter
   of the measuring window, against its average over the first quarter, minus one; a still tank
-  must not gain energy;
+  must not gain energy (unless it stays under ``AT_REST``, 0.1 mm/s: still);
 - ``bodies_lost`` / ``bodies_out``: bodies the simulation took out (non-finite or flung away) and
   the most bodies whose centre was outside the closed world after a step;
 - ``first_failure_time``: the simulated time of the first step that broke one of the rules below;
@@ -426,6 +426,12 @@ def speed_bound(scene: Scene, height: float, spacing: float | None = None) -> fl
     return bound
 
 
+# J/kg: a still tank whose water moves slower than 0.1 mm/s on average is at rest, whatever its
+# energy's round-off does (a tank that never leaves its lattice measured 3e-7 m/s at most, and its
+# energy "grew" by 3 % of 1e-14)
+AT_REST = 0.5 * 1e-4**2
+
+
 def run_scene(scene: Scene) -> dict:
     """Run one scene; returns its measurements and whether it passed (``ok``, ``failures``)."""
     from game.sim import fastest
@@ -501,7 +507,8 @@ def run_scene(scene: Scene) -> dict:
         failures.append(f"{bodies_out} bodies out of the world")
     if bound is not None and not max_speed <= bound:
         failures.append(f"speed {max_speed:.3g} m/s above {bound:.3g}")
-    if result["energy_drift"] is not None and not result["energy_drift"] <= 0.0:
+    at_rest = result.get("energy_last", math.inf) <= AT_REST  # round-off grows as it likes
+    if result["energy_drift"] is not None and not result["energy_drift"] <= 0.0 and not at_rest:
         failures.append(f"still-tank energy grew by {100 * result['energy_drift']:.1f} %")
     if failures and first_failure is not None:
         failures.append(f"first at t = {first_failure:.3f} s")

@@ -338,10 +338,10 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 
 @nb.njit(cache=True, _nrt=False)
-def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass, share,
-            correction, tolerance, max_iterations, fluid, theta, pressure, index, ci, cj, left, right, down, up, diag,
-            rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_far, body_inverse, body_current, body_sum,
-            scale, result):
+def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
+            share, correction, tolerance, max_iterations, fluid, theta, pressure, index, ci, cj, left, right, down, up,
+            diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
+            body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
     ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
     faces without flow through them; then subtract its gradient from the open faces next to water.
@@ -394,7 +394,7 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
                 entry_w[entries, 0] = -1.0
                 entry_w[entries, 1] = 0.0
                 entry_w[entries, 2] = oy_of(j, oy, dx, body_current, q)
-                entry_far[entries] = _index_at(index, i + 1, j, nx, ny)
+                entry_shift[entries] = -0.5 * gx * dt
                 entries += 1
             if not u_closed[i + 1, j]:
                 e += 1.0 if index[i + 1, j] >= 0 else air
@@ -406,7 +406,7 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
                 entry_w[entries, 0] = 1.0
                 entry_w[entries, 1] = 0.0
                 entry_w[entries, 2] = -oy_of(j, oy, dx, body_current, q)
-                entry_far[entries] = _index_at(index, i - 1, j, nx, ny)
+                entry_shift[entries] = 0.5 * gx * dt
                 entries += 1
             if not v_closed[i, j]:
                 e += 1.0 if index[i, j - 1] >= 0 else air
@@ -418,7 +418,7 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
                 entry_w[entries, 0] = 0.0
                 entry_w[entries, 1] = -1.0
                 entry_w[entries, 2] = -(ox_of(i, ox, dx, body_current, q))
-                entry_far[entries] = _index_at(index, i, j + 1, nx, ny)
+                entry_shift[entries] = -0.5 * gy * dt
                 entries += 1
             if not v_closed[i, j + 1]:
                 e += 1.0 if index[i, j + 1] >= 0 else air
@@ -430,7 +430,7 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
                 entry_w[entries, 0] = 0.0
                 entry_w[entries, 1] = 1.0
                 entry_w[entries, 2] = ox_of(i, ox, dx, body_current, q)
-                entry_far[entries] = _index_at(index, i, j - 1, nx, ny)
+                entry_shift[entries] = 0.5 * gy * dt
                 entries += 1
             diag[k] = e
             excess = mass[i, j] / (rest_mass * share[i, j]) - 1.0
@@ -444,14 +444,25 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
             lowest = -0.5 if inner else 0.0
             source = correction * min(max(excess, lowest), 1.0) * dx / dt
             rhs[k] = source - (u[i + 1, j] - u[i, j] + v[i, j + 1] - v[i, j])
+    # a cell no open face leads out of (water shut in between a body and a wall, or in a pocket
+    # of a body) takes no part: its water cannot move but with the body, and as an unknown it
+    # would hold the body to the water's volume there, a light body pressed into it with a huge
+    # pressure (its particles leave by the swept clamp)
+    kept = 0
     for e in range(entries):
-        if diag[entry_cell[e]] == 0.0:
-            diag[entry_cell[e]] = 1e-300  # a cell closed all round but by a body still has an unknown
+        if diag[entry_cell[e]] > 0.0:
+            entry_cell[kept] = entry_cell[e]
+            entry_body[kept] = entry_body[e]
+            entry_shift[kept] = entry_shift[e]
+            for c in range(3):
+                entry_w[kept, c] = entry_w[e, c]
+            kept += 1
+    entries = kept
     tau = 0.97
     for k in range(m):
         e = diag[k]
-        if e <= 1e-300:
-            pc[k] = 1.0
+        if e == 0.0:
+            pc[k] = 0.0
             continue
         left_k = left[k]
         if left_k >= 0:
@@ -519,17 +530,17 @@ def project(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, 
             elif fluid[i, j]:
                 v[i, j] -= pressure[i, j] / theta[i, j]
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
-    # pressure lies at the cells' centres, half a cell off the face: on the face it is taken
-    # linearly from the cell and the next one away from the face (in still water the pressure
-    # at the centre is rho g dx / 2 too high, and a floating body would sit that much too high)
+    # pressure lies at the cells' centres, half a cell off the face: the face gets the cell's
+    # plus the weight of the half cell of water between them (``entry_shift``, g . (face - centre)
+    # in the pressure's units; without it a floating body sat rho g dx / 2 too high). It is not
+    # in the solve (the shift is the same every substep), and never turns a push into a pull.
     body_sum[:, :] = 0.0
     for e in range(entries):
         q = entry_body[e]
         k = entry_cell[e]
-        value = x[k]
-        far = entry_far[e]
-        if far >= 0:
-            value = 1.5 * x[k] - 0.5 * x[far]
+        value = x[k] + entry_shift[e]
+        if x[k] >= 0.0 and value < 0.0:
+            value = 0.0
         value *= scale
         for c in range(3):
             body_sum[q, c] += entry_w[e, c] * value
@@ -612,14 +623,6 @@ def _surface_share(filled):
     else:
         s = math.sqrt(2.0 * f) - 1.0
     return min(max(s + 0.0, 0.2), 1.0)
-
-
-@nb.njit(cache=True, inline="always")
-def _index_at(index, i, j, nx, ny):
-    """The unknown of cell (i, j), -1 for air, a solid or outside the grid."""
-    if i < 0 or j < 0 or i >= nx or j >= ny:
-        return -1
-    return index[i, j]
 
 
 @nb.njit(cache=True, inline="always")
@@ -728,9 +731,10 @@ class FlipSolver:
         self.colliders = None
         self.result = np.zeros(4)
 
-    def attach(self, colliders, lower, upper) -> None:
+    def attach(self, colliders, lower, upper, gravity=(0.0, -9.81)) -> None:
         """Lay the grid over ``lower``-``upper`` and close the faces the static colliders close."""
         dx = self.kernel_radius
+        self.gravity = (float(gravity[0]), float(gravity[1]))
         self.colliders = colliders
         self.origin = (float(lower[0]), float(lower[1]))
         self.nx = nx = max(2, int(math.ceil((upper[0] - lower[0]) / dx)))
@@ -778,7 +782,7 @@ class FlipSolver:
             np.zeros(cells, np.int64) for _ in range(4)) + tuple(np.zeros(cells) for _ in range(8))
         faces = (nx + 1) * ny + nx * (ny + 1)
         self.entries = (np.zeros(faces, np.int64), np.zeros(faces, np.int64), np.zeros((faces, 3)),
-                        np.zeros(faces, np.int64))
+                        np.zeros(faces))
         self.body_sum = np.zeros((1, 3))
 
     @staticmethod
@@ -846,7 +850,8 @@ class FlipSolver:
             body_inverse = self.no_bodies[:, :3]
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
-        project(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
+        project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
+                self.v_closed, self.v_owner,
                 self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance,
                 self.iterations, self.fluid, self.theta, self.pressure, self.index, *self.system, *self.entries,
                 body_inverse, body_current, self.body_sum, density * dx * dx, self.result)
