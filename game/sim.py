@@ -313,7 +313,7 @@ class Simulation:
 
         expected = sum(emitter_count(e, self.spacing, self.duration) for e in level.emitters)
         self.particles = Particles(max(expected, 64))
-        self.contacts = Contacts(self.particles.capacity)
+        self.contacts = Contacts(self._contact_capacity())
         self._work(self.particles.capacity)
         self._reach: list[float] = []
         self.body_previous = transforms_array([b.body for b in self.world.bodies])
@@ -360,9 +360,14 @@ class Simulation:
         self.hit_body = np.full(capacity, -1, dtype=np.int32)
         self.hit_move = np.zeros((capacity, 2))
 
+    def _contact_capacity(self) -> int:
+        """The wall contacts' slots: one per particle, none for a grid solver (it has no pairs with
+        the walls: the walls are its grid's closed faces)."""
+        return 1 if self.on_grid else self.particles.capacity
+
     def _ensure_capacity(self) -> None:
-        if self.contacts.capacity < self.particles.capacity:
-            self.contacts = Contacts(self.particles.capacity)
+        if len(self.keep) < self.particles.capacity:
+            self.contacts = Contacts(self._contact_capacity())
             self._work(self.particles.capacity)
 
     # -- inputs -------------------------------------------------------------------------------
@@ -1034,8 +1039,9 @@ def _compile(solvers, part: str = "all") -> None:
             p = sim.particles
             sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                        sim.hit_move)
-            sim._couple(p.count, sim.dt, sim.body_current, sim.keep)
-            sim._contacts(p.count, sim.body_current)
+            if not sim.on_grid:  # a grid solver has no wall contacts and couples in its solve
+                sim._couple(p.count, sim.dt, sim.body_current, sim.keep)
+                sim._contacts(p.count, sim.body_current)
             sim.escaped()
             continue
         if part == "rest":

@@ -339,7 +339,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 @nb.njit(cache=True, _nrt=False)
 def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-            share, correction, tolerance, max_iterations, fluid, theta, pressure, index, ci, cj, left, right, down, up,
+            share, correction, tolerance, max_iterations, fluid, pressure, index, ci, cj, left, right, down, up,
             diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
             body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
@@ -365,7 +365,6 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             if fluid[i, j]:
                 index[i, j] = m
                 m += 1
-                theta[i, j] = _surface_share(mass[i, j] / (rest_mass * share[i, j]))
     worst = 0.0
     total = 0.0
     entries = 0
@@ -383,7 +382,8 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             e = 0.0
             # each face: open (a neighbour or air), or closed by a dynamic body (an entry: the
             # cell's outward normal s and the face's velocity per body velocity, w = s J)
-            air = 1.0 / theta[i, j]  # a face to an air cell: the surface lies theta of the way to its centre
+            # a face to an air cell: the surface lies theta of the way to its centre
+            air = 1.0 / _theta(mass, rest_mass, share, i, j)
             if not u_closed[i, j]:
                 e += 1.0 if index[i - 1, j] >= 0 else air
                 left[k] = index[i - 1, j]
@@ -516,9 +516,9 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             if fluid[i - 1, j] and fluid[i, j]:
                 u[i, j] -= pressure[i, j] - pressure[i - 1, j]
             elif fluid[i - 1, j]:
-                u[i, j] += pressure[i - 1, j] / theta[i - 1, j]
+                u[i, j] += pressure[i - 1, j] / _theta(mass, rest_mass, share, i - 1, j)
             elif fluid[i, j]:
-                u[i, j] -= pressure[i, j] / theta[i, j]
+                u[i, j] -= pressure[i, j] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
         for j in range(1, ny):
             if v_closed[i, j]:
@@ -526,9 +526,9 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             if fluid[i, j - 1] and fluid[i, j]:
                 v[i, j] -= pressure[i, j] - pressure[i, j - 1]
             elif fluid[i, j - 1]:
-                v[i, j] += pressure[i, j - 1] / theta[i, j - 1]
+                v[i, j] += pressure[i, j - 1] / _theta(mass, rest_mass, share, i, j - 1)
             elif fluid[i, j]:
-                v[i, j] -= pressure[i, j] / theta[i, j]
+                v[i, j] -= pressure[i, j] / _theta(mass, rest_mass, share, i, j)
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
     # pressure lies at the cells' centres, half a cell off the face: the face gets the cell's
     # plus the weight of the half cell of water between them (``entry_shift``, g . (face - centre)
@@ -607,6 +607,12 @@ def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry
     for k in range(m):
         dot += out[k] * d[k]
     return dot
+
+
+@nb.njit(cache=True, inline="always")
+def _theta(mass, rest_mass, share, i, j):
+    """The surface's share of the way from water cell (i, j) toward an air cell's centre."""
+    return _surface_share(mass[i, j] / (rest_mass * share[i, j]))
 
 
 @nb.njit(cache=True, inline="always")
@@ -740,11 +746,13 @@ class FlipSolver:
         self.nx = nx = max(2, int(math.ceil((upper[0] - lower[0]) / dx)))
         self.ny = ny = max(2, int(math.ceil((upper[1] - lower[1]) / dx)))
         self.solid_static = np.zeros((nx, ny), np.int8)
-        self.owner_static = np.full((nx, ny), -1, np.int32)
+        # the body that closes a cell or face (-1: none or static), two bytes while they fit
+        owner_type = np.int16 if colliders.body.max(initial=-1) < np.iinfo(np.int16).max else np.int32
+        self.owner_static = np.full((nx, ny), -1, owner_type)
         self.u_closed_static = np.zeros((nx + 1, ny), np.int8)
-        self.u_owner_static = np.full((nx + 1, ny), -1, np.int32)
+        self.u_owner_static = np.full((nx + 1, ny), -1, owner_type)
         self.v_closed_static = np.zeros((nx, ny + 1), np.int8)
-        self.v_owner_static = np.full((nx, ny + 1), -1, np.int32)
+        self.v_owner_static = np.full((nx, ny + 1), -1, owner_type)
         c = colliders
         none_moving = np.zeros(0, np.int64)
         self.no_bodies = np.zeros((1, 4))
@@ -764,26 +772,31 @@ class FlipSolver:
         self.v_closed = self.v_closed_static.copy()
         self.v_owner = self.v_owner_static.copy()
         self.u = np.zeros((nx + 1, ny))
-        self.uw = np.zeros_like(self.u)
         self.u_old = np.zeros_like(self.u)
+        self.uw = self.u_old  # the transfer's weights, until the field before the solve is kept there
         self.u_known = np.zeros((nx + 1, ny), np.int8)
         self.v = np.zeros((nx, ny + 1))
-        self.vw = np.zeros_like(self.v)
         self.v_old = np.zeros_like(self.v)
+        self.vw = self.v_old
         self.v_known = np.zeros((nx, ny + 1), np.int8)
         self.mass = np.zeros((nx, ny))
         self.cell = np.zeros((nx, ny), np.int32)
         self.fluid = np.zeros((nx, ny), np.int8)
         self.pressure = np.zeros((nx, ny))
-        self.theta = np.ones((nx, ny))
-        self.index = np.zeros((nx, ny), np.int64)
-        cells = nx * ny
-        self.system = (np.zeros(cells, np.int64), np.zeros(cells, np.int64)) + tuple(
-            np.zeros(cells, np.int64) for _ in range(4)) + tuple(np.zeros(cells) for _ in range(8))
-        faces = (nx + 1) * ny + nx * (ny + 1)
-        self.entries = (np.zeros(faces, np.int64), np.zeros(faces, np.int64), np.zeros((faces, 3)),
-                        np.zeros(faces))
+        self.index = np.zeros((nx, ny), np.int32)
+        self.system = self._system(0)
+        self.entries = self._entries(0)
         self.body_sum = np.zeros((1, 3))
+
+    @staticmethod
+    def _system(size: int):
+        """The solve's arrays for ``size`` water cells (there are never more than particles)."""
+        return tuple(np.zeros(size, np.int32) for _ in range(6)) + tuple(np.zeros(size) for _ in range(8))
+
+    @staticmethod
+    def _entries(size: int):
+        """Slots for ``size`` (water cell, body face) pairs: two for each face a body closes."""
+        return np.zeros(size, np.int32), np.zeros(size, np.int32), np.zeros((size, 3)), np.zeros(size)
 
     @staticmethod
     def _shapes(c):
@@ -820,6 +833,9 @@ class FlipSolver:
             classify(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.owner, self.u_closed,
                      self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), self.no_static, c.cell_shapes,
                      c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
+        owned = 2 * (int(np.count_nonzero(self.u_owner >= 0)) + int(np.count_nonzero(self.v_owner >= 0)))
+        if len(self.entries[0]) < owned:
+            self.entries = self._entries(owned)
 
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None, *,
               body_previous=None, body_current=None, body_inverse=None, impulse=None, density=1000.0) -> None:
@@ -837,6 +853,9 @@ class FlipSolver:
             self._close_bodies(body_current)
         to_grid(n, particles.previous, particles.velocity, ox, oy, dx, nx, ny, self.u, self.uw, self.v, self.vw,
                 self.mass, self.cell)
+        wet = int(np.count_nonzero(self.cell))  # at least as many as the water's cells
+        if len(self.system[0]) < wet:
+            self.system = self._system(wet + wet // 4)
         if not moving:
             body_previous = body_current = self.no_bodies
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
@@ -853,7 +872,7 @@ class FlipSolver:
         project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
                 self.v_closed, self.v_owner,
                 self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance,
-                self.iterations, self.fluid, self.theta, self.pressure, self.index, *self.system, *self.entries,
+                self.iterations, self.fluid, self.pressure, self.index, *self.system, *self.entries,
                 body_inverse, body_current, self.body_sum, density * dx * dx, self.result)
         self.last_iterations = int(self.result[0])
         self.last_residual = float(self.result[1])
