@@ -628,7 +628,7 @@ def _surface_share(filled):
         s = 1.0 - math.sqrt(2.0 * (1.0 - f))
     else:
         s = math.sqrt(2.0 * f) - 1.0
-    return min(max(s + 0.0, 0.2), 1.0)
+    return min(max(s, 0.2), 1.0)
 
 
 @nb.njit(cache=True, inline="always")

@@ -125,7 +125,7 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "friction": 0.1,
             "substeps": 1,
             "cfl": 1.0,
-            "flip": 0.95,
+            "flip": 0.8,
             "volume_correction": 0.5,
             "iterations": 200,
             "tolerance": 1e-5,
