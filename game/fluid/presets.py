@@ -124,7 +124,7 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "kernel_scale": 2.0,
             "friction": 0.1,
             "substeps": 1,
-            "cfl": 1.0,
+            "cfl": 2.0,
             "flip": 0.8,
             "volume_correction": 0.5,
             "iterations": 200,
