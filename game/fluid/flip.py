@@ -760,7 +760,7 @@ class FlipSolver:
                  self.u_closed_static, self.u_owner_static, self.v_closed_static, self.v_owner_static, *self._shapes(c),
                  c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
                  self.no_bodies)
-        self.share = np.ones((nx, ny))
+        self.share = np.ones((nx, ny), np.float32)  # single precision (7 digits) holds a share
         open_share(self.origin[0], self.origin[1], dx, nx, ny, self.share, *self._shapes(c), c.cell_start,
                    c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
                    self.no_bodies)
@@ -779,7 +779,7 @@ class FlipSolver:
         self.v_old = np.zeros_like(self.v)
         self.vw = self.v_old
         self.v_known = np.zeros((nx, ny + 1), np.int8)
-        self.mass = np.zeros((nx, ny))
+        self.mass = np.zeros((nx, ny), np.float32)  # a few particles' weights: single precision holds them
         self.cell = np.zeros((nx, ny), np.int32)
         self.fluid = np.zeros((nx, ny), np.int8)
         self.pressure = np.zeros((nx, ny))
@@ -807,7 +807,7 @@ class FlipSolver:
             return
         self.capacity = capacity
         self.target = np.zeros((capacity, 2))
-        self.new_velocity = np.zeros((capacity, 2))
+        self.new_velocity = np.zeros((capacity, 2), np.float32)  # a velocity to 7 digits
 
     def _close_bodies(self, body_current) -> None:
         """The static faces again, then those the moving bodies close now (each in its box)."""
