@@ -127,8 +127,11 @@ def _load(args):
             duration=args.seconds or level.duration,
         )
         if args.solver is not None:
-            from game.fluid.presets import parameter_table
+            from game.fluid.presets import PRESETS, parameter_table
 
+            if args.solver not in PRESETS[fluid.preset]:
+                raise BadInput(f"--solver: the level's {fluid.preset} preset has no values for the {args.solver} "
+                               f"solver (it has {', '.join(PRESETS[fluid.preset])})")
             table = parameter_table(args.solver)
             params = tuple((k, v) for k, v in fluid.params if k in table)
             changed = replace(changed, fluid=replace(changed.fluid, solver=args.solver, params=params))

@@ -84,6 +84,13 @@ def test_bad_options_give_one_line_and_exit_2(write_level):
         assert "Traceback" not in proc.stderr
 
 
+def test_a_solver_the_level_s_preset_has_no_values_for_is_refused_by_the_option():
+    proc = run_cli("run", str(ROOT / "levels" / "08-honey.json"), "--solver", "flip")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --solver:") and "honey" in lines[0], proc.stderr
+
+
 def test_every_level_loads_and_runs():
     names = sorted(p.name for p in (ROOT / "levels").glob("*.json"))
     assert names[:3] == ["01-vessels.json", "02-torricelli.json", "03-slope.json"]  # the thesis' three
