@@ -3,6 +3,8 @@ of the walls, carries bodies as Archimedes says, and replays bit for bit."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from test_bodies import submerged_area_fraction
@@ -10,6 +12,7 @@ from test_bodies import submerged_area_fraction
 from game.bench import measure
 from game.level import LevelError, parse_level
 from game.sim import Simulation
+from game.threads import set_threads
 
 
 def pool(width=1.0, depth=0.45, colliders=(), **params):
@@ -95,14 +98,19 @@ def test_a_stream_at_10_m_s_never_passes_a_5_mm_sloped_segment():
     assert sim.summary()["escaped"] == 0
 
 
-def test_the_same_level_gives_the_same_state_hash():
+def test_the_same_level_gives_the_same_state_hash_on_one_thread_or_two():
     box = {"kind": "box", "center": [0.5, 0.6], "size": [0.12, 0.12], "body": "dynamic", "density": 500.0}
     hashes = []
-    for _ in range(2):
-        sim = Simulation(pool(1.0, 0.3, [box]))
-        sim.run(1.0)
-        hashes.append(sim.state_hash())
-    assert hashes[0] == hashes[1]
+    previous = set_threads(1)
+    try:
+        for count in (1, 2, 2):
+            set_threads(count)
+            sim = Simulation(pool(1.0, 0.3, [box]))  # 750 particles: split between the threads
+            sim.run(1.0)
+            hashes.append(sim.state_hash())
+    finally:
+        set_threads(previous)
+    assert hashes[0] == hashes[1] == hashes[2]
 
 
 def test_a_level_names_the_grid_solver_and_only_its_parameters():
@@ -111,3 +119,60 @@ def test_a_level_names_the_grid_solver_and_only_its_parameters():
         pool(xsph=0.1)
     with pytest.raises(LevelError, match="fluid.params.cfl"):
         pool(cfl=5.0)
+
+
+def test_a_kinematic_paddle_stirs_the_water_and_keeps_it_out_of_itself():
+    paddle = {"kind": "box", "center": [0.8, 0.2], "size": [0.05, 0.3], "body": "kinematic",
+              "motion": {"kind": "oscillate", "axis": [1.0, 0.0], "amplitude": 0.4, "period": 2 * math.pi * 0.4 / 2.0}}
+    sim = Simulation(pool(1.6, 0.35, [paddle]))
+    worst = 0
+    for _ in range(6):
+        sim.run(0.5)
+        worst = max(worst, sim.escaped())
+    s = sim.summary()
+    assert worst == 0 and s["nan"] == 0 and s["particles"] == s["emitted"]
+    assert s["kinetic_energy"] > 0.01
+
+
+def test_a_crate_dragged_under_water_and_released_rises_back():
+    crate = {"kind": "box", "center": [0.7, 0.6], "size": [0.24, 0.24], "body": "dynamic", "density": 500.0}
+    sim = Simulation(pool(1.4, 0.45, [crate]))
+    sim.run(2.0)
+    body = sim.world.bodies[0].body
+    floating = body.position.y
+    sim.grab((body.position.x, body.position.y))
+    for k in range(1, 121):
+        sim.move((0.7, floating + (0.15 - floating) * min(1.0, k / 90)))
+        sim.step()
+    held = body.position.y
+    assert held < floating - 0.15, (floating, held)
+    sim.release()
+    sim.run(3.0)
+    assert body.position.y > floating - 0.05, (floating, held, body.position.y)
+    assert sim.summary()["nan"] == 0
+
+
+def test_a_jet_pushes_a_free_body_downstream_and_loses_no_more_momentum_than_the_clamp_takes():
+    """The water's pressure on the body's faces is all the body gets (no gravity, an open world,
+    nothing has left it yet). The jet's particles the grid does not stop in time are stopped by
+    the swept clamp, whose share the body does not get (docs/solvers.md): at most a fifth of the
+    momentum is lost by 0.9 s (measured 0.17; pbf 0.002)."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [4.0, 4.0], "gravity": [0.0, 0.0], "bounds": "open"},
+        "fluid": {"preset": "water", "spacing": 0.02, "solver": "flip"},
+        "emitters": [{"kind": "stream", "position": [0.5, 2.0], "direction": [1.0, 0.0], "speed": 3.0,
+                      "width": 0.1, "rate": 600, "start": 0.0, "stop": 0.4}],
+        "colliders": [{"kind": "box", "center": [1.3, 2.02], "size": [0.2, 0.2], "body": "dynamic",
+                       "density": 500.0}],
+    }, "momentum")
+    sim = Simulation(level)
+    body = sim.world.bodies[0].body
+    sim.run(0.9)
+    assert sim.drained == 0
+    p = sim.particles
+    fluid = sim.particle_mass * p.velocity[: p.count].sum(axis=0)
+    solid = body.mass * np.array([body.velocity.x, body.velocity.y])
+    emitted = sim.particle_mass * sim.emitted * np.array([3.0, 0.0])
+    assert solid[0] > 0.05 * emitted[0] and body.position.x > 1.3
+    assert np.linalg.norm(fluid + solid - emitted) < 0.2 * np.linalg.norm(emitted), (fluid + solid, emitted, solid)
