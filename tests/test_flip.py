@@ -176,3 +176,37 @@ def test_a_jet_pushes_a_free_body_downstream_and_loses_no_more_momentum_than_the
     emitted = sim.particle_mass * sim.emitted * np.array([3.0, 0.0])
     assert solid[0] > 0.05 * emitted[0] and body.position.x > 1.3
     assert np.linalg.norm(fluid + solid - emitted) < 0.2 * np.linalg.norm(emitted), (fluid + solid, emitted, solid)
+
+
+def test_water_sealed_in_a_static_shell_stays_put():
+    """A pocket of water no air cell and no body bounds has no pressure reference: its solve must
+    not diverge (it did, to pressures of 1e15, flinging every particle out)."""
+    shell = [{"kind": "box", "center": [0.5, 0.1], "size": [0.32, 0.02]},
+             {"kind": "box", "center": [0.5, 0.42], "size": [0.32, 0.02]},
+             {"kind": "box", "center": [0.35, 0.26], "size": [0.02, 0.34]},
+             {"kind": "box", "center": [0.65, 0.26], "size": [0.02, 0.34]}]
+    level = parse_level({
+        "format": "splashbox.level/1", "world": {"size": [1.0, 0.6], "bounds": "closed"},
+        "fluid": {"preset": "water", "spacing": 0.02, "solver": "flip"},
+        "emitters": [{"kind": "block", "min": [0.37, 0.12], "max": [0.63, 0.40]}], "colliders": shell,
+    }, "sealed")
+    sim = Simulation(level)
+    sim.run(0.5)
+    s = sim.summary()
+    assert s["escaped"] == 0 and s["nan"] == 0 and s["particles"] == s["emitted"]
+    assert sim.fluid.last_residual < 1e-3
+    pos = sim.particles.position[: sim.particles.count]
+    assert np.all((pos[:, 0] > 0.36) & (pos[:, 0] < 0.64) & (pos[:, 1] > 0.11) & (pos[:, 1] < 0.41))
+
+
+def test_losing_every_body_leaves_no_face_closed_behind():
+    boxes = [{"kind": "box", "center": [x, 0.5], "size": [0.12, 0.12], "body": "dynamic", "density": 500.0}
+             for x in (0.3, 0.7)]
+    sim = Simulation(pool(1.0, 0.3, boxes))
+    sim.run(0.2)
+    assert (sim.fluid.u_owner >= 0).any()
+    sim._lose_body(0)
+    sim._lose_body(1)
+    sim.step()
+    assert not (sim.fluid.u_owner >= 0).any() and not (sim.fluid.v_owner >= 0).any()
+    assert np.array_equal(sim.fluid.solid, sim.fluid.solid_static)

@@ -318,7 +318,12 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
     reached (``stage`` 0, before the solve) or next to a water cell (1, after it). For the
     field's change (2) a face a static collider closes has none: it takes the water's beside it,
     so a particle next to a wall gets the same change as one a cell away (a wall's own zero
-    would leave it the gravity the solve took from the water, substep after substep)."""
+    would leave it the gravity the solve took from the water, substep after substep).
+
+    The field itself keeps a static solid's zeros inside it, so a particle in the first row beside
+    a wall samples them with the row's and slides slower than the water a cell out: a wall's
+    friction at the scale of a cell. Taking the water's instead (free slip) left a shallow pool
+    sloshing (the volume case's drift 0.014 -> 0.10, the dam break's front 0.033 -> 0.055)."""
     for i in range(nx + 1):
         for j in range(ny):
             if u_closed[i, j]:
@@ -339,9 +344,9 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 @nb.njit(cache=True, _nrt=False)
 def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-            share, correction, tolerance, max_iterations, fluid, pressure, index, ci, cj, left, right, down, up,
-            diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
-            body_sum, scale, result):
+            share, correction, tolerance, max_iterations, fluid, pressure, index, ci, cj, left, right, down, up, group,
+            queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift, body_inverse,
+            body_current, body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
     ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
     faces without flow through them; then subtract its gradient from the open faces next to water.
@@ -458,6 +463,7 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
                 entry_w[kept, c] = entry_w[e, c]
             kept += 1
     entries = kept
+    _ground_sealed(m, left, right, down, up, diag, entries, entry_cell, group, queue, az)
     tau = 0.97
     for k in range(m):
         e = diag[k]
@@ -532,8 +538,12 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
     # pressure lies at the cells' centres, half a cell off the face: the face gets the cell's
     # plus the weight of the half cell of water between them (``entry_shift``, g . (face - centre)
-    # in the pressure's units; without it a floating body sat rho g dx / 2 too high). It is not
-    # in the solve (the shift is the same every substep), and never turns a push into a pull.
+    # in the pressure's units; without it a floating body sat rho g dx / 2 too high), never a pull
+    # where the cell had a push. The shift is not in the solve: the water beside a body is off
+    # divergence free by it (0.09 m/s, 2 % of a cell a substep, beside a tilted floating box).
+    # Taken into the right-hand side instead (consistent), the solve gives part of it back: the
+    # floating case read 0.067 against 0.036 at its 4 s (both about 0.08 at 6 s, the boxes still
+    # rocking), Archimedes' pool the same within 0.01.
     body_sum[:, :] = 0.0
     for e in range(entries):
         q = entry_body[e]
@@ -607,6 +617,42 @@ def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry
     for k in range(m):
         dot += out[k] * d[k]
     return dot
+
+
+@nb.njit(cache=True, _nrt=False)
+def _ground_sealed(m, left, right, down, up, diag, entries, entry_cell, group, queue, mark):
+    """Give every group of water cells that no air face and no body's face bounds (water sealed in
+    static solids or a kinematic body) one air face of its own at its first cell: without one its
+    pressure has no reference, the matrix is singular, and the solve diverged (pressures of 1e15,
+    every particle flung out). The group's water then keeps its shape but not its volume exactly."""
+    for k in range(m):
+        group[k] = -1
+        mark[k] = 0.0
+    for e in range(entries):
+        mark[entry_cell[e]] = 1.0
+    for start in range(m):
+        if group[start] >= 0 or diag[start] == 0.0:
+            continue
+        head = 0
+        tail = 1
+        queue[0] = start
+        group[start] = start
+        grounded = False
+        while head < tail:
+            k = queue[head]
+            head += 1
+            links = 0
+            for other in (left[k], right[k], down[k], up[k]):
+                if other >= 0:
+                    links += 1
+                    if group[other] < 0:
+                        group[other] = start
+                        queue[tail] = other
+                        tail += 1
+            if diag[k] > links + 1e-9 or mark[k] > 0.0:
+                grounded = True
+        if not grounded:
+            diag[start] += 1.0
 
 
 @nb.njit(cache=True, inline="always")
@@ -771,6 +817,7 @@ class FlipSolver:
         self.u_owner = self.u_owner_static.copy()
         self.v_closed = self.v_closed_static.copy()
         self.v_owner = self.v_owner_static.copy()
+        self.bodies_closed = False  # whether the arrays above hold faces that bodies closed
         self.u = np.zeros((nx + 1, ny))
         self.u_old = np.zeros_like(self.u)
         self.uw = self.u_old  # the transfer's weights, until the field before the solve is kept there
@@ -791,7 +838,7 @@ class FlipSolver:
     @staticmethod
     def _system(size: int):
         """The solve's arrays for ``size`` water cells (there are never more than particles)."""
-        return tuple(np.zeros(size, np.int32) for _ in range(6)) + tuple(np.zeros(size) for _ in range(8))
+        return tuple(np.zeros(size, np.int32) for _ in range(8)) + tuple(np.zeros(size) for _ in range(8))
 
     @staticmethod
     def _entries(size: int):
@@ -810,8 +857,12 @@ class FlipSolver:
         self.new_velocity = np.zeros((capacity, 2), np.float32)  # a velocity to 7 digits
 
     def _close_bodies(self, body_current) -> None:
-        """The static faces again, then those the moving bodies close now (each in its box)."""
+        """The static faces again, then those the moving bodies close now (each in its box). Once
+        the last moving body is gone (lost: out of the world), the static faces alone, for good."""
         c = self.colliders
+        if c.moving.shape[0] == 0 and not self.bodies_closed:
+            return
+        self.bodies_closed = c.moving.shape[0] > 0
         self.solid[:] = self.solid_static
         self.owner[:] = self.owner_static
         self.u_closed[:] = self.u_closed_static
@@ -848,9 +899,9 @@ class FlipSolver:
         dx = self.kernel_radius
         ox, oy = self.origin
         nx, ny = self.nx, self.ny
-        moving = body_current is not None and self.colliders.moving.shape[0] > 0
-        if moving:
+        if body_current is not None:
             self._close_bodies(body_current)
+        moving = body_current is not None and self.colliders.moving.shape[0] > 0
         to_grid(n, particles.previous, particles.velocity, ox, oy, dx, nx, ny, self.u, self.uw, self.v, self.vw,
                 self.mass, self.cell)
         wet = int(np.count_nonzero(self.cell))  # at least as many as the water's cells
