@@ -382,6 +382,7 @@ def test_the_level_list_opens_with_the_most_used_solver_and_a_level_of_the_other
                                                                                           progress):
     assert solver_order(["pbf", "clavet", "pbf", None]) == ["pbf", "clavet"]
     assert solver_order(["clavet"]) == ["clavet", "pbf"] and solver_order([]) == ["clavet", "pbf"]
+    assert solver_order(["flip", "pbf", "flip"]) == ["flip", "pbf", "clavet"]  # the grid solver when asked
     water = write_level({**POOL, "name": "Water", "fluid": {"spacing": 0.04, "solver": "pbf"}}, "a.json")
     honey = write_level({**POOL, "name": "Honey", "fluid": {"spacing": 0.04, "solver": "clavet"}}, "b.json")
     second = threading.Event()
@@ -415,6 +416,17 @@ def test_the_level_list_opens_with_the_most_used_solver_and_a_level_of_the_other
     assert preparation.wait(30)
     frames(waiting, 1)
     assert isinstance(window.current_view, PlayView) and window.current_view.level.name == "Honey"
+
+
+def test_a_solver_prepared_on_demand_is_compiled_when_a_level_asks_for_it():
+    calls = []
+    preparation = Preparation(["pbf"], warm=lambda solvers, notice: calls.append(solvers))
+    assert preparation.wait(30) and preparation.ready_for("pbf")
+    assert not preparation.ready_for("flip")  # never asked for: not ready, though all it had is done
+    preparation.add("flip")
+    assert preparation.wait(30) and preparation.ready_for("flip") and calls == [["pbf"], ["flip"]]
+    preparation.add("pbf")  # prepared already: nothing more
+    assert preparation.wait(30) and calls == [["pbf"], ["flip"]]
 
 
 def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):

@@ -211,8 +211,9 @@ def edit(args) -> int:
     from game.app.loading import Preparation, solver_order
 
     # the kernels compile (or load) in the background while the window opens and the level is
-    # edited, its own solver's first (F5 waits for that one), then the other (the level's solver
-    # may be changed), in helper processes (the editor is in use meanwhile)
+    # edited, its own solver's first (F5 waits for that one), then the other particle solver (the
+    # level's solver may be changed; the grid solver's when F5 asks for it), in helper processes
+    # (the editor is in use meanwhile)
     preparation = Preparation(solver_order([opened.level.fluid.solver]), notice=compile_notice, elsewhere=True)
     try:
         window = _open_window("Splashbox editor", samples)

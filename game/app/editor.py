@@ -494,6 +494,7 @@ class EditorView(arcade.View):
         if self.preparation is not None and not self.preparation.ready_for(self.level.fluid.solver):
             from game.app.loading import LoadingView
 
+            self.preparation.add(self.level.fluid.solver)
             level = self.level
             self.window.show_view(LoadingView(self.preparation, lambda: EditorPlayView(self, level),
                                               what="the test play", back=self, solver=level.fluid.solver,

@@ -36,14 +36,21 @@ def pending():
     return _running[-1] if _running else None
 
 
+# Solvers prepared only when a level asks for one (Preparation.add): the grid solver's kernels take
+# 18 s to compile on an empty cache here, after the others', work no campaign level needs.
+ON_DEMAND = ("flip",)
+
+
 def solver_order(solvers) -> list[str]:
-    """Every solver, those most used in ``solvers`` (the levels' solvers) first."""
+    """The solvers to prepare, those most used in ``solvers`` (the levels' solvers) first: every
+    one of them, and every other solver but those prepared on demand (``ON_DEMAND``)."""
     from collections import Counter
 
     from game.fluid.presets import SOLVERS
 
     counts = Counter(s for s in solvers if s)
-    return sorted(SOLVERS, key=lambda s: (-counts[s], SOLVERS.index(s)))
+    wanted = [s for s in SOLVERS if counts[s] or s not in ON_DEMAND]
+    return sorted(wanted, key=lambda s: (-counts[s], SOLVERS.index(s)))
 
 
 class Preparation:
@@ -65,7 +72,7 @@ class Preparation:
 
             def warm(solvers, notice):
                 return warm_up(solvers, notice=notice, elsewhere=elsewhere)
-        self.solvers = solvers
+        self.solvers = list(solvers) if solvers is not None else None
         self.ready: set[str] = set()
         self.started = time.perf_counter()
         self.finished: float | None = None
@@ -74,8 +81,13 @@ class Preparation:
         self._notice = notice
         self._warm = warm
         self._done = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="splashbox-kernels", daemon=True)
+        self._lock = threading.Lock()
+        self._next = 0  # the next of ``solvers`` to prepare
         _running[:] = [self]
+        self._start()
+
+    def _start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="splashbox-kernels", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
@@ -83,14 +95,33 @@ class Preparation:
             if self.solvers is None:
                 self._warm(None, notice=self._on_notice)
             else:
-                for solver in self.solvers:
+                while True:
+                    with self._lock:  # add() may append while this runs
+                        if self._next >= len(self.solvers):
+                            break
+                        solver = self.solvers[self._next]
                     self._warm([solver], notice=self._on_notice)
                     self.ready.add(solver)
+                    self._next += 1
         except BaseException as exc:  # shown by the window that waits (and re-raised by wait())
             self.error = exc
         finally:
-            self.finished = time.perf_counter()
-            self._done.set()
+            with self._lock:
+                self.finished = time.perf_counter()
+                self._done.set()
+
+    def add(self, solver: str) -> None:
+        """Prepare ``solver`` as well (after those before it), if it is not prepared or queued:
+        a level of a solver prepared on demand (``ON_DEMAND``). Nothing when this prepares every
+        solver at once or failed."""
+        with self._lock:
+            if self.solvers is None or self.error is not None or solver in self.solvers:
+                return
+            self.solvers.append(solver)
+            if self._done.is_set():  # the thread has finished: a new one for the new solver
+                self._done.clear()
+                self.finished = None
+                self._start()
 
     def _on_notice(self, message: str) -> None:
         if not self._done.is_set():
@@ -103,8 +134,11 @@ class Preparation:
         return self._done.is_set()
 
     def ready_for(self, solver: str | None) -> bool:
-        """True once ``solver``'s kernels are ready (None: all of them), or the preparation failed."""
-        return self.done or (solver is not None and solver in self.ready)
+        """True once ``solver``'s kernels are ready (None: all it prepares), or the preparation
+        failed. A solver it does not prepare is not ready (:meth:`add` it)."""
+        if self.error is not None or (self.done and (solver is None or self.solvers is None)):
+            return True
+        return solver is not None and solver in self.ready
 
     def elapsed(self) -> float:
         """Seconds since it started (until it finished, once it has)."""

@@ -113,7 +113,9 @@ class LevelSelectView(arcade.View):
 
         preparation = pending()
         if preparation is not None and not preparation.ready_for(entry.solver):
-            # its solver's kernels still compile (the list opened once the most used one was ready)
+            # its solver's kernels still compile (the list opened once the most used one was
+            # ready), or they are prepared only when a level asks for them
+            preparation.add(entry.solver)
             self.window.show_view(LoadingView(preparation, play, what=repr(entry.name), back=self,
                                               solver=entry.solver, window=self.window))
             return
