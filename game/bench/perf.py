@@ -225,8 +225,8 @@ def memory_probe(count: int, solver: str | None = None) -> dict:
     from game.level import parse_level
     from game.sim import Simulation, warm_up
 
-    warm_up()
     level = parse_level(dam_break(count, bodies=3, solver=solver), "memory")
+    warm_up([level.fluid.solver])  # its own solver's kernels, as a process that plays the scene loads
     before = _rss_bytes()
     sim = Simulation(level)
     for _ in range(4):
