@@ -164,6 +164,27 @@ def _weights(f):
     return i, f - i
 
 
+@nb.njit(cache=True, inline="always")
+def _splat(field, weight, fx, fy, value):
+    """Add ``value`` with bilinear weights at node coordinates (fx, fy) to ``field`` and the weights
+    to ``weight``; nothing when the four nodes are not all inside."""
+    i, tx = _weights(fx)
+    j, ty = _weights(fy)
+    if 0 <= i and i + 1 < field.shape[0] and 0 <= j and j + 1 < field.shape[1]:
+        w00 = (1.0 - tx) * (1.0 - ty)
+        w10 = tx * (1.0 - ty)
+        w01 = (1.0 - tx) * ty
+        w11 = tx * ty
+        field[i, j] += w00 * value
+        weight[i, j] += w00
+        field[i + 1, j] += w10 * value
+        weight[i + 1, j] += w10
+        field[i, j + 1] += w01 * value
+        weight[i, j + 1] += w01
+        field[i + 1, j + 1] += w11 * value
+        weight[i + 1, j + 1] += w11
+
+
 @nb.njit(cache=True, _nrt=False)
 def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell):
     """Each particle's velocity onto the faces (bilinear weights; ``u``, ``v`` end as the weighted
@@ -179,40 +200,8 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
     for p in range(n):
         x = (position[p, 0] - ox) * inv
         y = (position[p, 1] - oy) * inv
-        # u faces sit at (i, j + 1/2)
-        i, tx = _weights(x)
-        j, ty = _weights(y - 0.5)
-        if 0 <= i and i + 1 <= nx and 0 <= j and j + 1 < ny:
-            w00 = (1.0 - tx) * (1.0 - ty)
-            w10 = tx * (1.0 - ty)
-            w01 = (1.0 - tx) * ty
-            w11 = tx * ty
-            vx = velocity[p, 0]
-            u[i, j] += w00 * vx
-            uw[i, j] += w00
-            u[i + 1, j] += w10 * vx
-            uw[i + 1, j] += w10
-            u[i, j + 1] += w01 * vx
-            uw[i, j + 1] += w01
-            u[i + 1, j + 1] += w11 * vx
-            uw[i + 1, j + 1] += w11
-        # v faces at (i + 1/2, j)
-        i, tx = _weights(x - 0.5)
-        j, ty = _weights(y)
-        if 0 <= i and i + 1 < nx and 0 <= j and j + 1 <= ny:
-            w00 = (1.0 - tx) * (1.0 - ty)
-            w10 = tx * (1.0 - ty)
-            w01 = (1.0 - tx) * ty
-            w11 = tx * ty
-            vy = velocity[p, 1]
-            v[i, j] += w00 * vy
-            vw[i, j] += w00
-            v[i + 1, j] += w10 * vy
-            vw[i + 1, j] += w10
-            v[i, j + 1] += w01 * vy
-            vw[i, j + 1] += w01
-            v[i + 1, j + 1] += w11 * vy
-            vw[i + 1, j + 1] += w11
+        _splat(u, uw, x, y - 0.5, velocity[p, 0])  # u faces sit at (i, j + 1/2)
+        _splat(v, vw, x - 0.5, y, velocity[p, 1])  # v faces at (i + 1/2, j)
         # cell centres at (i + 1/2, j + 1/2)
         i, tx = _weights(x - 0.5)
         j, ty = _weights(y - 0.5)
