@@ -21,11 +21,20 @@ def submerged_area_fraction(body, half, surface):
     return float(np.mean(y < surface))
 
 
-def pool_with_box(density, seconds=6.0):
+# the level format's default solver, and the grid solver, whose coupling is its pressure solve
+DEFAULT_AND_GRID = [None, "flip"]
+
+
+def fluid(spacing, solver=None):
+    """A level's fluid: the water preset at ``spacing`` with ``solver`` (None: the format's default)."""
+    return {"spacing": spacing, **({"preset": "water", "solver": solver} if solver else {})}
+
+
+def pool_with_box(density, seconds=6.0, solver=None):
     level = parse_level({
         "format": "splashbox.level/1",
         "world": {"size": [1.4, 0.9]},
-        "fluid": {"spacing": 0.02},
+        "fluid": fluid(0.02, solver),
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [1.4, 0.45]}],
         "colliders": [{"kind": "box", "center": [0.7, 0.6], "size": [0.24, 0.24], "body": "dynamic",
                        "density": density, "id": "box"}],
@@ -35,7 +44,8 @@ def pool_with_box(density, seconds=6.0):
     return sim
 
 
-def test_boxes_float_with_the_submerged_share_archimedes_gives():
+@pytest.mark.parametrize("solver", DEFAULT_AND_GRID)
+def test_boxes_float_with_the_submerged_share_archimedes_gives(solver):
     """Boxes of density 250, 500 and 750 in one pool (0.7 m apart, the water line read midway
     between them), each share averaged over the last 2 s of 6: where it floats, not the phase of
     its bob (a 500 box's share wanders by about 0.03 over a bob)."""
@@ -44,7 +54,7 @@ def test_boxes_float_with_the_submerged_share_archimedes_gives():
     level = parse_level({
         "format": "splashbox.level/1",
         "world": {"size": [2.1, 0.9]},
-        "fluid": {"spacing": 0.02},
+        "fluid": fluid(0.02, solver),
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [2.1, 0.45]}],
         "colliders": [{"kind": "box", "center": [x, 0.6], "size": [0.24, 0.24], "body": "dynamic",
                        "density": d, "id": f"box{int(d)}"} for x, d in zip(xs, densities)],
@@ -62,7 +72,8 @@ def test_boxes_float_with_the_submerged_share_archimedes_gives():
     fractions = np.mean(shares, axis=0)
     for d, fraction, body in zip(densities, fractions, bodies):
         assert abs(fraction - d / 1000.0) < 0.05, (d, fractions)
-        assert abs(body.velocity.y) < 0.1, (d, body.velocity.y)
+        # still bobbing at most this fast: the grid solver's boxes settle less (its known issues)
+        assert abs(body.velocity.y) < (0.1 if solver is None else 0.2), (d, body.velocity.y)
     s = sim.summary()
     assert s["escaped"] == 0 and s["nan"] == 0
 
@@ -129,11 +140,12 @@ def test_a_box_standing_on_dry_floor_floats_up_when_the_water_comes_unless_it_is
     assert s["escaped"] == 0 and s["nan"] == 0
 
 
-def test_a_kinematic_paddle_keeps_the_water_out_of_itself():
+@pytest.mark.parametrize("solver", DEFAULT_AND_GRID)
+def test_a_kinematic_paddle_keeps_the_water_out_of_itself(solver):
     level = parse_level({
         "format": "splashbox.level/1",
         "world": {"size": [1.6, 0.8]},
-        "fluid": {"spacing": 0.025},
+        "fluid": fluid(0.025, solver),
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [1.6, 0.35]}],
         "colliders": [{"kind": "box", "center": [0.8, 0.2], "size": [0.05, 0.3], "body": "kinematic",
                        "motion": {"kind": "oscillate", "axis": [1.0, 0.0], "amplitude": 0.4,
@@ -150,8 +162,9 @@ def test_a_kinematic_paddle_keeps_the_water_out_of_itself():
     assert s["kinetic_energy"] > 0.01  # the paddle really stirs the water
 
 
-def test_a_crate_dragged_under_water_and_released_rises_back():
-    sim = pool_with_box(500.0, seconds=2.0)
+@pytest.mark.parametrize("solver", DEFAULT_AND_GRID)
+def test_a_crate_dragged_under_water_and_released_rises_back(solver):
+    sim = pool_with_box(500.0, seconds=2.0, solver=solver)
     body = sim.world.bodies[0].body
     floating = body.position.y
     sim.grab((body.position.x, body.position.y))
@@ -168,17 +181,21 @@ def test_a_crate_dragged_under_water_and_released_rises_back():
     assert sim.summary()["nan"] == 0
 
 
-def test_a_jet_on_a_free_body_conserves_momentum():
-    level = parse_level({
+def jet_on_a_free_body(solver=None):
+    """A 3 m/s jet for 0.4 s at a free box, in no gravity and an open world."""
+    return parse_level({
         "format": "splashbox.level/1",
         "world": {"size": [4.0, 4.0], "gravity": [0.0, 0.0], "bounds": "open"},
-        "fluid": {"spacing": 0.02},
+        "fluid": fluid(0.02, solver),
         "emitters": [{"kind": "stream", "position": [0.5, 2.0], "direction": [1.0, 0.0], "speed": 3.0,
                       "width": 0.1, "rate": 600, "start": 0.0, "stop": 0.4}],
         "colliders": [{"kind": "box", "center": [1.3, 2.02], "size": [0.2, 0.2], "body": "dynamic",
                        "density": 500.0}],
     }, "momentum")
-    sim = Simulation(level)
+
+
+def test_a_jet_on_a_free_body_conserves_momentum():
+    sim = Simulation(jet_on_a_free_body())
     body = sim.world.bodies[0].body
     sim.run(0.9)
     assert sim.drained == 0  # nothing has left the world yet: all momentum is still counted

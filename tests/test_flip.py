@@ -1,13 +1,13 @@
-"""The grid solver (FLIP / PIC with a pressure projection): the water keeps its volume, stays out
-of the walls, carries bodies as Archimedes says, and replays bit for bit."""
+"""The grid solver (FLIP / PIC with a pressure projection): the water keeps its volume, bodies
+sink or rise, sealed water stays put, and the bits do not depend on the threads. (Floating,
+a paddle, a dragged crate and a thin wall are tested with every solver in test_bodies.py and
+test_thin_wall.py.)"""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-from test_bodies import submerged_area_fraction
+from test_bodies import jet_on_a_free_body
 
 from game.bench import measure
 from game.level import LevelError, parse_level
@@ -40,30 +40,6 @@ def test_a_still_pool_keeps_its_height_and_comes_to_rest():
     assert s["escaped"] == 0 and s["nan"] == 0 and s["particles"] == sim.emitted
 
 
-def test_boxes_float_with_the_submerged_share_archimedes_gives():
-    """Boxes of density 250, 500 and 750 float with a quarter, half and three quarters of their
-    area under the water line (the pressure on their faces, solved with the water)."""
-    densities = (250.0, 500.0, 750.0)
-    xs = (0.35, 1.05, 1.75)
-    boxes = [{"kind": "box", "center": [x, 0.6], "size": [0.24, 0.24], "body": "dynamic", "density": d}
-             for x, d in zip(xs, densities)]
-    sim = Simulation(pool(2.1, 0.45, boxes))
-    sim.run(4.0)
-    bodies = [entry.body for entry in sim.world.bodies]
-    shares = []
-    for _ in range(8):
-        sim.run(0.25)
-        pos = sim.particles.position[: sim.particles.count]
-        between = np.min(np.abs(pos[:, 0, None] - np.array(xs)[None, :]), axis=1) > 0.25
-        line = float(np.sort(pos[between, 1])[-20:].mean() + 0.5 * sim.spacing)
-        shares.append([submerged_area_fraction(b, 0.12, line) for b in bodies])
-    fractions = np.mean(shares, axis=0)
-    for d, fraction in zip(densities, fractions):
-        assert abs(fraction - d / 1000.0) < 0.06, (d, fractions)
-    s = sim.summary()
-    assert s["escaped"] == 0 and s["nan"] == 0
-
-
 def test_a_heavy_box_sinks_and_a_light_one_on_the_floor_rises():
     heavy = {"kind": "box", "center": [0.3, 0.6], "size": [0.12, 0.12], "body": "dynamic", "density": 3000.0}
     light = {"kind": "box", "center": [0.7, 0.061], "size": [0.12, 0.12], "body": "dynamic", "density": 300.0}
@@ -72,30 +48,6 @@ def test_a_heavy_box_sinks_and_a_light_one_on_the_floor_rises():
     sunk, risen = (entry.body for entry in sim.world.bodies)
     assert sunk.position.y < 0.07  # on the floor (half its height is 0.06)
     assert risen.position.y > 0.3  # at the surface, 0.4 m up
-
-
-def test_a_stream_at_10_m_s_never_passes_a_5_mm_sloped_segment():
-    a, b = np.array([1.0, 0.0]), np.array([1.36, 1.2])
-    level = parse_level({
-        "format": "splashbox.level/1",
-        "world": {"size": [2.0, 1.2], "bounds": "closed"},
-        "fluid": {"preset": "water", "spacing": 0.02, "solver": "flip"},
-        "emitters": [{"kind": "stream", "position": [0.1, 0.6], "direction": [1.0, 0.05], "speed": 10.0,
-                      "width": 0.08, "rate": 1500, "start": 0.0, "stop": 1.0}],
-        "colliders": [{"kind": "segment", "a": a.tolist(), "b": b.tolist(), "radius": 0.005}],
-    }, "jet")
-    sim = Simulation(level)
-    normal = np.array([b[1] - a[1], -(b[0] - a[0])])
-    normal /= np.linalg.norm(normal)
-    worst = -np.inf
-    for _ in range(int(1.5 / sim.dt)):
-        sim.step()
-        pos = sim.particles.position[: sim.particles.count]
-        if len(pos):
-            worst = max(worst, float(np.max((pos - a) @ normal)))
-    assert sim.emitted > 1000
-    assert worst < 0.0, f"a particle reached {worst:.4f} m beyond the wall"
-    assert sim.summary()["escaped"] == 0
 
 
 def test_the_same_level_gives_the_same_state_hash_on_one_thread_or_two():
@@ -121,52 +73,12 @@ def test_a_level_names_the_grid_solver_and_only_its_parameters():
         pool(cfl=5.0)
 
 
-def test_a_kinematic_paddle_stirs_the_water_and_keeps_it_out_of_itself():
-    paddle = {"kind": "box", "center": [0.8, 0.2], "size": [0.05, 0.3], "body": "kinematic",
-              "motion": {"kind": "oscillate", "axis": [1.0, 0.0], "amplitude": 0.4, "period": 2 * math.pi * 0.4 / 2.0}}
-    sim = Simulation(pool(1.6, 0.35, [paddle]))
-    worst = 0
-    for _ in range(6):
-        sim.run(0.5)
-        worst = max(worst, sim.escaped())
-    s = sim.summary()
-    assert worst == 0 and s["nan"] == 0 and s["particles"] == s["emitted"]
-    assert s["kinetic_energy"] > 0.01
-
-
-def test_a_crate_dragged_under_water_and_released_rises_back():
-    crate = {"kind": "box", "center": [0.7, 0.6], "size": [0.24, 0.24], "body": "dynamic", "density": 500.0}
-    sim = Simulation(pool(1.4, 0.45, [crate]))
-    sim.run(2.0)
-    body = sim.world.bodies[0].body
-    floating = body.position.y
-    sim.grab((body.position.x, body.position.y))
-    for k in range(1, 121):
-        sim.move((0.7, floating + (0.15 - floating) * min(1.0, k / 90)))
-        sim.step()
-    held = body.position.y
-    assert held < floating - 0.15, (floating, held)
-    sim.release()
-    sim.run(3.0)
-    assert body.position.y > floating - 0.05, (floating, held, body.position.y)
-    assert sim.summary()["nan"] == 0
-
-
 def test_a_jet_pushes_a_free_body_downstream_and_loses_no_more_momentum_than_the_clamp_takes():
     """The water's pressure on the body's faces is all the body gets (no gravity, an open world,
     nothing has left it yet). The jet's particles the grid does not stop in time are stopped by
     the swept clamp, whose share the body does not get (docs/solvers.md): at most a fifth of the
     momentum is lost by 0.9 s (measured 0.17; pbf 0.002)."""
-    level = parse_level({
-        "format": "splashbox.level/1",
-        "world": {"size": [4.0, 4.0], "gravity": [0.0, 0.0], "bounds": "open"},
-        "fluid": {"preset": "water", "spacing": 0.02, "solver": "flip"},
-        "emitters": [{"kind": "stream", "position": [0.5, 2.0], "direction": [1.0, 0.0], "speed": 3.0,
-                      "width": 0.1, "rate": 600, "start": 0.0, "stop": 0.4}],
-        "colliders": [{"kind": "box", "center": [1.3, 2.02], "size": [0.2, 0.2], "body": "dynamic",
-                       "density": 500.0}],
-    }, "momentum")
-    sim = Simulation(level)
+    sim = Simulation(jet_on_a_free_body("flip"))
     body = sim.world.bodies[0].body
     sim.run(0.9)
     assert sim.drained == 0
