@@ -8,7 +8,8 @@ One step of ``dt`` (ARCHITECTURE.md, "One fixed step"):
    game/physics/film.py), kinematic motion, ``space.step``, the moving bodies'
    transforms before and after it; then the fluid: predict, neighbour grid, wall contacts,
    relaxation, swept clamp (in each moving body's frame), velocities, viscosity, and each
-   body's share of the fluid's momentum, summed in particle order;
+   body's share of the fluid's momentum, summed in particle order (with a grid solver, flip:
+   predict, its projection, in which the bodies take their impulses, swept clamp, velocities);
 3. zones: drains remove particles, goals count them.
 
 A level without dynamic or kinematic bodies never steps pymunk and does no coupling work.
