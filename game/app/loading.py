@@ -36,8 +36,9 @@ def pending():
     return _running[-1] if _running else None
 
 
-# Solvers prepared only when a level asks for one (Preparation.add): the grid solver's kernels take
-# 18 s to compile on an empty cache here, after the others', work no campaign level needs.
+# Solvers prepared only when a level asks for one (the campaign's list names the solvers its levels
+# use; Preparation.add): the grid solver's kernels take 18 s to compile on an empty cache here,
+# after the others', work a session of particle-solver levels does not need.
 ON_DEMAND = ("flip",)
 
 
