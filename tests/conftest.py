@@ -30,6 +30,16 @@ def run_json(*args, env=None):
     return json.loads(proc.stdout)
 
 
+@pytest.fixture(autouse=True)
+def no_pending_preparation():
+    """Each test starts with no kernel preparation pending (``game.app.loading.pending()`` is
+    process-wide: one a test left behind would make another's level wait for it)."""
+    yield
+    loading = sys.modules.get("game.app.loading")
+    if loading is not None:
+        loading._running.clear()
+
+
 @pytest.fixture
 def write_level(tmp_path):
     """Write a level dict to a file and return its path."""

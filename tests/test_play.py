@@ -429,6 +429,25 @@ def test_a_solver_prepared_on_demand_is_compiled_when_a_level_asks_for_it():
     assert preparation.wait(30) and calls == [["pbf"], ["flip"]]
 
 
+def test_a_solver_asked_for_while_others_prepare_comes_next():
+    calls = []
+    first = threading.Event()
+
+    def warm(solvers, notice):
+        calls.append(solvers)
+        if solvers == ["clavet"]:
+            assert first.wait(30)
+
+    preparation = Preparation(["clavet", "pbf"], warm=warm)
+    for _ in range(300):
+        if calls:
+            break
+        threading.Event().wait(0.01)
+    preparation.add("flip")  # while clavet prepares: flip before pbf
+    first.set()
+    assert preparation.wait(30) and calls == [["clavet"], ["flip"], ["pbf"]]
+
+
 def test_a_failed_preparation_stays_on_the_screen_with_its_reason(window):
     def broken(solvers, notice):
         raise RuntimeError("no compiler for this machine")

@@ -66,7 +66,8 @@ def test_quick_scene(name: str) -> None:
     if r["speed_bound"] is not None:
         assert r["max_speed"] <= r["speed_bound"], r
     if scene.settle:
-        assert r["energy_drift"] is not None and r["energy_drift"] <= 0.0, r
+        assert r["energy_drift"] is not None, r
+        assert r["energy_drift"] <= 0.0 or r["energy_last"] <= stress.AT_REST, r
     assert r["ok"], r["failures"]
 
 

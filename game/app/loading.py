@@ -97,32 +97,43 @@ class Preparation:
                 self._warm(None, notice=self._on_notice)
             else:
                 while True:
-                    with self._lock:  # add() may append while this runs
-                        if self._next >= len(self.solvers):
-                            break
+                    with self._lock:  # add() may insert while this runs: stopping is decided and
+                        if self._next >= len(self.solvers):  # said under the lock, at once
+                            self._finish()
+                            return
                         solver = self.solvers[self._next]
                     self._warm([solver], notice=self._on_notice)
-                    self.ready.add(solver)
-                    self._next += 1
+                    with self._lock:
+                        self.ready.add(solver)
+                        self._next += 1
         except BaseException as exc:  # shown by the window that waits (and re-raised by wait())
-            self.error = exc
+            with self._lock:
+                self.error = exc
         finally:
             with self._lock:
-                self.finished = time.perf_counter()
-                self._done.set()
+                if not self._done.is_set():
+                    self._finish()
+
+    def _finish(self) -> None:
+        self.finished = time.perf_counter()
+        self._done.set()
 
     def add(self, solver: str) -> None:
-        """Prepare ``solver`` as well (after those before it), if it is not prepared or queued:
-        a level of a solver prepared on demand (``ON_DEMAND``). Nothing when this prepares every
-        solver at once or failed."""
+        """Prepare ``solver`` as well, next (after the one preparing now), if it is not prepared or
+        queued: a level of a solver prepared on demand (``ON_DEMAND``) waits for it alone. Nothing
+        when this prepares every solver at once or failed."""
         with self._lock:
             if self.solvers is None or self.error is not None or solver in self.solvers:
                 return
-            self.solvers.append(solver)
             if self._done.is_set():  # the thread has finished: a new one for the new solver
+                self.solvers.append(solver)
                 self._done.clear()
+                self.started = time.perf_counter()  # the wait shown is this solver's
                 self.finished = None
+                self.compiling = False
                 self._start()
+            else:
+                self.solvers.insert(self._next + 1, solver)
 
     def _on_notice(self, message: str) -> None:
         if not self._done.is_set():
