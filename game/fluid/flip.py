@@ -17,7 +17,8 @@ impulses. The particles still move by the swept clamp, so none passes through a 
 
 A grid projection keeps the grid's cells from compressing, not the particles: they drift into
 clusters and lose volume over time. Cells holding more particles than at rest get a divergence
-that moves the excess out (``volume_correction``: the share of it removed a substep).
+that moves the excess out, cells inside the water holding fewer one that draws particles in
+(``volume_correction``: the share of the difference undone a substep).
 
 One step (the Simulation's substep, after the prediction ``v += g dt, x += v dt``):
 
@@ -43,8 +44,7 @@ import numpy as np
 
 from game.physics.sweep import deepest_overlap, earliest_hit
 
-OPEN = 0
-CLOSED = 1
+CLOSED = 1  # a face's mark in the closed arrays (0: open)
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside (the
 # overlap query skips a polygon whose box is not nearer than its threshold: 0 would skip them all)
 
