@@ -92,27 +92,29 @@ class Preparation:
         self._thread.start()
 
     def _run(self) -> None:
+        """The worker. Each way out says it is done under the lock, once, where it decides to stop:
+        a solver add() queues before that is prepared by this thread, one after it by a new one
+        (a thread that said so later could end the new one's wait)."""
         try:
             if self.solvers is None:
                 self._warm(None, notice=self._on_notice)
-            else:
-                while True:
-                    with self._lock:  # add() may insert while this runs: stopping is decided and
-                        if self._next >= len(self.solvers):  # said under the lock, at once
-                            self._finish()
-                            return
-                        solver = self.solvers[self._next]
-                    self._warm([solver], notice=self._on_notice)
-                    with self._lock:
-                        self.ready.add(solver)
-                        self._next += 1
+                with self._lock:
+                    self._finish()
+                return
+            while True:
+                with self._lock:
+                    if self._next >= len(self.solvers):
+                        self._finish()
+                        return
+                    solver = self.solvers[self._next]
+                self._warm([solver], notice=self._on_notice)
+                with self._lock:
+                    self.ready.add(solver)
+                    self._next += 1
         except BaseException as exc:  # shown by the window that waits (and re-raised by wait())
             with self._lock:
                 self.error = exc
-        finally:
-            with self._lock:
-                if not self._done.is_set():
-                    self._finish()
+                self._finish()
 
     def _finish(self) -> None:
         self.finished = time.perf_counter()
