@@ -122,3 +122,30 @@ def test_losing_every_body_leaves_no_face_closed_behind():
     sim.step()
     assert not (sim.fluid.u_owner >= 0).any() and not (sim.fluid.v_owner >= 0).any()
     assert np.array_equal(sim.fluid.solid, sim.fluid.solid_static)
+
+
+def test_random_drags_of_the_crate_keep_the_water_bounded():
+    """The soak's random grabs and drags on 04-crate (docs/stability.md) with the grid solver, its
+    first 12 s: 11 s in, the crate dragged into the basin's wall shut water in against it with no
+    air face, that water's pressure had no reference, and its solve diverged (water at 1e16 m/s)."""
+    from dataclasses import replace
+
+    from game.bench import stress
+    from game.fluid.presets import PRESETS
+    from game.level import load_level
+    from game.sim import fastest
+
+    scene = stress.soak_scenes(False)[0]
+    level = load_level(stress.LEVELS / scene.level_file)
+    level = replace(level, fluid=replace(level.fluid, solver="flip", params=()))
+    assert "flip" in PRESETS[level.fluid.preset]
+    sim = Simulation(level)
+    driver = stress.Soak(scene, sim)
+    fastest_seen = 0.0
+    for _ in range(int(12.0 / sim.dt)):
+        driver.before_step(sim)
+        sim.step()
+        fastest_seen = max(fastest_seen, float(fastest(sim.particles.velocity, sim.particles.count)))
+    s = sim.summary()
+    assert s["escaped"] == 0 and s["nan"] == 0 and not s["bodies_lost"], s
+    assert fastest_seen < 50.0  # the stress suite's bound for this scene

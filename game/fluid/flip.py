@@ -45,6 +45,7 @@ import numpy as np
 from game.physics.sweep import deepest_overlap, earliest_hit
 
 CLOSED = 1  # a face's mark in the closed arrays (0: open)
+DIVERGED = 1e6  # a relative residual the solve gives up at: its pressure is dropped for the substep
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside (the
 # overlap query skips a polygon whose box is not nearer than its threshold: 0 would skip them all)
 
@@ -452,7 +453,7 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
                 entry_w[kept, c] = entry_w[e, c]
             kept += 1
     entries = kept
-    _ground_sealed(m, left, right, down, up, diag, entries, entry_cell, group, queue, az)
+    _ground_sealed(m, left, right, down, up, diag, group, queue)
     tau = 0.97
     for k in range(m):
         e = diag[k]
@@ -493,6 +494,10 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
                 largest = max(largest, abs(res[k]))
             relative = largest / r0
             if relative <= tolerance:
+                break
+            if not relative < DIVERGED:  # (NaN included) drop it: no pressure this substep
+                for k in range(m):
+                    x[k] = 0.0
                 break
             fresh = _precondition(m, res, z, pc, left, right, down, up)
             beta = fresh / sigma
@@ -609,16 +614,15 @@ def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry
 
 
 @nb.njit(cache=True, _nrt=False)
-def _ground_sealed(m, left, right, down, up, diag, entries, entry_cell, group, queue, mark):
-    """Give every group of water cells that no air face and no body's face bounds (water sealed in
-    static solids or a kinematic body) one air face of its own at its first cell: without one its
-    pressure has no reference, the matrix is singular, and the solve diverged (pressures of 1e15,
-    every particle flung out). The group's water then keeps its shape but not its volume exactly."""
+def _ground_sealed(m, left, right, down, up, diag, group, queue):
+    """Give every group of water cells that no air face bounds (water sealed in static solids, in a
+    kinematic body, or between a body and a wall) one air face of its own at its first cell:
+    without one its pressure has no reference, the matrix is singular (a body's faces do not
+    always fix it: the water it shuts in against a wall pushes it both ways at once), and the
+    solve diverged (pressures of 1e15, every particle flung out; a crate dragged into a basin's
+    wall, 11 s into the soak). The group's water then keeps its shape but not its volume exactly."""
     for k in range(m):
         group[k] = -1
-        mark[k] = 0.0
-    for e in range(entries):
-        mark[entry_cell[e]] = 1.0
     for start in range(m):
         if group[start] >= 0 or diag[start] == 0.0:
             continue
@@ -638,7 +642,7 @@ def _ground_sealed(m, left, right, down, up, diag, entries, entry_cell, group, q
                         group[other] = start
                         queue[tail] = other
                         tail += 1
-            if diag[k] > links + 1e-9 or mark[k] > 0.0:
+            if diag[k] > links + 1e-9:
                 grounded = True
         if not grounded:
             diag[start] += 1.0
