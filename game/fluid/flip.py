@@ -441,8 +441,8 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             rhs[k] = source - (u[i + 1, j] - u[i, j] + v[i, j + 1] - v[i, j])
     # a cell no open face leads out of (water shut in between a body and a wall, or in a pocket
     # of a body) takes no part: its water cannot move but with the body, and as an unknown it
-    # would hold the body to the water's volume there, a light body pressed into it with a huge
-    # pressure (its particles leave by the swept clamp)
+    # could only hold the body to the water's volume there (its particles move with the faces
+    # around them)
     kept = 0
     for e in range(entries):
         if diag[entry_cell[e]] > 0.0:
