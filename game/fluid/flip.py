@@ -43,6 +43,7 @@ import numba as nb
 import numpy as np
 
 from game.physics.sweep import deepest_overlap, earliest_hit
+from game.threads import split
 
 CLOSED = 1  # a face's mark in the closed arrays (0: open)
 DIVERGED = 1e6  # a relative residual the solve gives up at: its pressure is dropped for the substep
@@ -137,25 +138,23 @@ def open_share(ox, oy, dx, nx, ny, share, kind, radius, a, b, vertices, vertex_s
                                                  origin_y, inv_cell, gnx, gny, moving, body_current)
                     if k >= 0:
                         continue
-                    # bilinear weights onto the four centres around the sample
-                    fx = (px - ox) / dx - 0.5
-                    fy = (py - oy) / dx - 0.5
-                    ci = int(math.floor(fx))
-                    cj = int(math.floor(fy))
-                    tx = fx - ci
-                    ty = fy - cj
-                    for di in range(2):
-                        for dj in range(2):
-                            ii = ci + di
-                            jj = cj + dj
-                            if 0 <= ii < nx and 0 <= jj < ny:
-                                w = (tx if di else 1.0 - tx) * (ty if dj else 1.0 - ty)
-                                share[ii, jj] += w
+                    # bilinear weights onto the four centres around the sample, those inside
+                    ci, cj, w00, w10, w01, w11 = _bilinear((px - ox) / dx - 0.5, (py - oy) / dx - 0.5)
+                    _add_inside(share, ci, cj, nx, ny, w00)
+                    _add_inside(share, ci + 1, cj, nx, ny, w10)
+                    _add_inside(share, ci, cj + 1, nx, ny, w01)
+                    _add_inside(share, ci + 1, cj + 1, nx, ny, w11)
     full = float(samples * samples)
     for i in range(nx):
         for j in range(ny):
             value = share[i, j] / full
             share[i, j] = value if value > 0.05 else 1.0
+
+
+@nb.njit(cache=True, inline="always")
+def _add_inside(field, i, j, ni, nj, value):
+    if 0 <= i < ni and 0 <= j < nj:
+        field[i, j] += value
 
 
 @nb.njit(cache=True, inline="always")
@@ -166,16 +165,20 @@ def _weights(f):
 
 
 @nb.njit(cache=True, inline="always")
+def _bilinear(fx, fy):
+    """The node below and left of node coordinates (fx, fy) and the bilinear weights of it and the
+    three others: (i, j, w00, w10, w01, w11)."""
+    i, tx = _weights(fx)
+    j, ty = _weights(fy)
+    return i, j, (1.0 - tx) * (1.0 - ty), tx * (1.0 - ty), (1.0 - tx) * ty, tx * ty
+
+
+@nb.njit(cache=True, inline="always")
 def _splat(field, weight, fx, fy, value):
     """Add ``value`` with bilinear weights at node coordinates (fx, fy) to ``field`` and the weights
     to ``weight``; nothing when the four nodes are not all inside."""
-    i, tx = _weights(fx)
-    j, ty = _weights(fy)
+    i, j, w00, w10, w01, w11 = _bilinear(fx, fy)
     if 0 <= i and i + 1 < field.shape[0] and 0 <= j and j + 1 < field.shape[1]:
-        w00 = (1.0 - tx) * (1.0 - ty)
-        w10 = tx * (1.0 - ty)
-        w01 = (1.0 - tx) * ty
-        w11 = tx * ty
         field[i, j] += w00 * value
         weight[i, j] += w00
         field[i + 1, j] += w10 * value
@@ -204,13 +207,12 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
         _splat(u, uw, x, y - 0.5, velocity[p, 0])  # u faces sit at (i, j + 1/2)
         _splat(v, vw, x - 0.5, y, velocity[p, 1])  # v faces at (i + 1/2, j)
         # cell centres at (i + 1/2, j + 1/2)
-        i, tx = _weights(x - 0.5)
-        j, ty = _weights(y - 0.5)
+        i, j, w00, w10, w01, w11 = _bilinear(x - 0.5, y - 0.5)
         if 0 <= i and i + 1 < nx and 0 <= j and j + 1 < ny:
-            mass[i, j] += (1.0 - tx) * (1.0 - ty)
-            mass[i + 1, j] += tx * (1.0 - ty)
-            mass[i, j + 1] += (1.0 - tx) * ty
-            mass[i + 1, j + 1] += tx * ty
+            mass[i, j] += w00
+            mass[i + 1, j] += w10
+            mass[i, j + 1] += w01
+            mass[i + 1, j + 1] += w11
         ci = int(math.floor(x))
         cj = int(math.floor(y))
         if 0 <= ci < nx and 0 <= cj < ny:
@@ -384,49 +386,29 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
                 left[k] = index[i - 1, j]
             elif u_owner[i, j] >= 0 and body_inverse[u_owner[i, j], 0] > 0.0:
                 q = u_owner[i, j]
-                entry_cell[entries] = k
-                entry_body[entries] = q
-                entry_w[entries, 0] = -1.0
-                entry_w[entries, 1] = 0.0
-                entry_w[entries, 2] = oy_of(j, oy, dx, body_current, q)
-                entry_shift[entries] = -0.5 * gx * dt
-                entries += 1
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, -1.0, 0.0,
+                                 oy_of(j, oy, dx, body_current, q), -0.5 * gx * dt)
             if not u_closed[i + 1, j]:
                 e += 1.0 if index[i + 1, j] >= 0 else air
                 right[k] = index[i + 1, j]
             elif u_owner[i + 1, j] >= 0 and body_inverse[u_owner[i + 1, j], 0] > 0.0:
                 q = u_owner[i + 1, j]
-                entry_cell[entries] = k
-                entry_body[entries] = q
-                entry_w[entries, 0] = 1.0
-                entry_w[entries, 1] = 0.0
-                entry_w[entries, 2] = -oy_of(j, oy, dx, body_current, q)
-                entry_shift[entries] = 0.5 * gx * dt
-                entries += 1
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 1.0, 0.0,
+                                 -oy_of(j, oy, dx, body_current, q), 0.5 * gx * dt)
             if not v_closed[i, j]:
                 e += 1.0 if index[i, j - 1] >= 0 else air
                 down[k] = index[i, j - 1]
             elif v_owner[i, j] >= 0 and body_inverse[v_owner[i, j], 0] > 0.0:
                 q = v_owner[i, j]
-                entry_cell[entries] = k
-                entry_body[entries] = q
-                entry_w[entries, 0] = 0.0
-                entry_w[entries, 1] = -1.0
-                entry_w[entries, 2] = -(ox_of(i, ox, dx, body_current, q))
-                entry_shift[entries] = -0.5 * gy * dt
-                entries += 1
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, -1.0,
+                                 -ox_of(i, ox, dx, body_current, q), -0.5 * gy * dt)
             if not v_closed[i, j + 1]:
                 e += 1.0 if index[i, j + 1] >= 0 else air
                 up[k] = index[i, j + 1]
             elif v_owner[i, j + 1] >= 0 and body_inverse[v_owner[i, j + 1], 0] > 0.0:
                 q = v_owner[i, j + 1]
-                entry_cell[entries] = k
-                entry_body[entries] = q
-                entry_w[entries, 0] = 0.0
-                entry_w[entries, 1] = 1.0
-                entry_w[entries, 2] = ox_of(i, ox, dx, body_current, q)
-                entry_shift[entries] = 0.5 * gy * dt
-                entries += 1
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, 1.0,
+                                 ox_of(i, ox, dx, body_current, q), 0.5 * gy * dt)
             diag[k] = e
             excess = mass[i, j] / (rest_mass * share[i, j]) - 1.0
             if excess > worst:
@@ -564,6 +546,19 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     result[1] = relative
     result[2] = worst
     result[3] = total / m if m > 0 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _entry(entry_cell, entry_body, entry_w, entry_shift, n, k, q, wx, wy, arm, shift):
+    """Record entry ``n`` (water cell ``k`` beside a face of body ``q``: w = (wx, wy, arm), the
+    face's hydrostatic ``shift``); returns the count of entries."""
+    entry_cell[n] = k
+    entry_body[n] = q
+    entry_w[n, 0] = wx
+    entry_w[n, 1] = wy
+    entry_w[n, 2] = arm
+    entry_shift[n] = shift
+    return n + 1
 
 
 @nb.njit(cache=True, inline="always")
@@ -885,8 +880,6 @@ class FlipSolver:
               body_previous=None, body_current=None, body_inverse=None, impulse=None, density=1000.0) -> None:
         """One projection (module docstring, 1-4): moves the particles from ``previous`` with the
         field and adds the pressure on the bodies' faces to ``impulse``."""
-        from game.threads import split
-
         n = particles.count
         self._reserve(particles.capacity)
         dx = self.kernel_radius
@@ -939,7 +932,5 @@ class FlipSolver:
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """After the clamp and ``v = (x - x_prev) / dt``: the particles it did not stop keep their
         FLIP velocity (module docstring, 5)."""
-        from game.threads import split
-
         split(keep_unstopped, particles.count, particles.position, self.target, particles.velocity,
               self.new_velocity)
