@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_bodies import DEFAULT_AND_GRID, fluid
 
 from game.level import parse_level
 from game.sim import Simulation
 
 
-@pytest.mark.parametrize("solver", [None, "flip"])
+@pytest.mark.parametrize("solver", DEFAULT_AND_GRID)
 def test_stream_at_10_m_s_never_passes_a_5_mm_sloped_segment(solver):
     # the wall runs from the floor to the ceiling: the far side is sealed, so any particle found
     # there went through
@@ -17,7 +18,7 @@ def test_stream_at_10_m_s_never_passes_a_5_mm_sloped_segment(solver):
     level = parse_level({
         "format": "splashbox.level/1",
         "world": {"size": [2.0, 1.2], "bounds": "closed"},
-        "fluid": {"spacing": 0.02, **({"preset": "water", "solver": solver} if solver else {})},
+        "fluid": fluid(0.02, solver),
         "emitters": [{"kind": "stream", "position": [0.1, 0.6], "direction": [1.0, 0.05], "speed": 10.0,
                       "width": 0.08, "rate": 1500, "start": 0.0, "stop": 1.0}],
         "colliders": [{"kind": "segment", "a": a.tolist(), "b": b.tolist(), "radius": 0.005}],
