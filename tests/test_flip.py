@@ -90,6 +90,34 @@ def test_a_jet_pushes_a_free_body_downstream_and_loses_no_more_momentum_than_the
     assert np.linalg.norm(fluid + solid - emitted) < 0.2 * np.linalg.norm(emitted), (fluid + solid, emitted, solid)
 
 
+def test_water_leaving_a_sharp_edged_opening_is_not_held_back_by_suction():
+    """Water does not pull: the solve opens the cells it left under tension to the air and solves
+    again. Without that (``separation`` 0) the jet out of the Torricelli tank had a suction of
+    about 7 cells of water at the opening's upper lip; with it, no water cell is left below zero
+    and the jet leaves faster."""
+    from dataclasses import replace
+
+    from game.bench.accuracy import CASES, LEVELS, Torricelli
+    from game.level import load_level
+
+    case = next(c for c in CASES if c.name == "torricelli")
+    outcome = {}
+    for separation in (0, 2):
+        level = load_level(LEVELS / case.level)
+        level = replace(level, fluid=replace(level.fluid, solver="flip", params=(("separation", separation),)))
+        sim = Simulation(level)
+        probe = Torricelli(sim)
+        lowest = 0.0
+        for _ in range(int(round(case.seconds / sim.dt))):
+            sim.step()
+            probe.after_step(sim)
+            lowest = min(lowest, float(sim.fluid.pressure.min()) / (9.81 * sim.dt))  # in cells of water
+        outcome[separation] = (lowest, probe.finish(sim)["speed_ratio"])
+    assert outcome[0][0] < -2.0, outcome  # the scene does pull without it
+    assert outcome[2][0] == 0.0, outcome
+    assert outcome[2][1] > outcome[0][1] + 0.02, outcome
+
+
 def test_water_sealed_in_a_static_shell_stays_put():
     """A pocket of water no air cell and no body bounds has no pressure reference: its solve must
     not diverge (it did, to pressures of 1e15, flinging every particle out)."""

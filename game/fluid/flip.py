@@ -335,31 +335,17 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 
 @nb.njit(cache=True, _nrt=False)
-def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-            share, correction, tolerance, max_iterations, fluid, pressure, index, ci, cj, left, right, down, up, group,
-            queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift, body_inverse,
-            body_current, body_sum, scale, result):
-    """Make the water's cells divergence free: solve for the pressure (in units of
-    ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
-    faces without flow through them; then subtract its gradient from the open faces next to water.
-
-    A dynamic body's closed faces are unknowns of the same solve (the variational coupling of
-    rigid bodies): the pressure in the water's cells beside them changes the body's velocity by
-    ``body_inverse`` (1 / mass, 1 / mass, 1 / moment) times its impulse (``scale`` = rho dx^2 times
-    the pressure, into the face), and the face then moves with the body. The system stays
-    symmetric and positive: each body adds W^T M^-1 W to the cells' matrix. ``body_sum`` ends as
-    each body's impulse (x, y, torque); its closed faces move with its new velocity.
-
-    A cell holding more particles than ``rest_mass`` times its ``share`` (its centre's share of
-    them at rest, less what static solids take of its reach) is asked to expand by ``correction`` of
-    its excess this substep, and one inside the water with fewer to contract. ``result`` gets the iterations, the
-    relative residual, the largest and the mean excess density of the water's cells."""
+def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
+              share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, entry_cell,
+              entry_body, entry_w, entry_shift, body_inverse, body_current):
+    """The pressure system over the cells ``fluid`` marks 1 (project's docstring): the cells'
+    numbering, neighbours, diagonal and right-hand side, the body entries and the MIC(0) factor.
+    Returns the cells, the entries, and the cells' largest and summed excess of particles."""
     m = 0
     for i in range(nx):
         for j in range(ny):
-            fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
             index[i, j] = -1
-            if fluid[i, j]:
+            if fluid[i, j] == 1:
                 index[i, j] = m
                 m += 1
     worst = 0.0
@@ -451,14 +437,31 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
         if e < 0.25 * diag[k]:
             e = diag[k]
         pc[k] = 1.0 / math.sqrt(e)
+    return m, entries, worst, total
+
+
+@nb.njit(cache=True, _nrt=False)
+def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, res, z, d, pc, az, entries, entry_cell,
+           entry_body, entry_w, body_inverse, body_sum, scale, warm):
+    """Conjugate gradients with the MIC(0) factor ``pc``, from x = 0 or (``warm``) from the x given,
+    to a largest residual of ``tolerance`` times the right-hand side's; returns the iterations and
+    that ratio reached (a diverged solve leaves x = 0)."""
     r0 = 0.0
     for k in range(m):
-        x[k] = 0.0
-        res[k] = rhs[k] if diag[k] > 0.0 else 0.0
-        r0 = max(r0, abs(res[k]))
+        if diag[k] == 0.0 or not warm:
+            x[k] = 0.0
+        r0 = max(r0, abs(rhs[k]) if diag[k] > 0.0 else 0.0)
+    if warm:
+        _multiply(m, x, az, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w, body_inverse,
+                  body_sum, scale)
+    for k in range(m):
+        res[k] = (rhs[k] - (az[k] if warm else 0.0)) if diag[k] > 0.0 else 0.0
     iterations = 0
     relative = 0.0
-    if m > 0 and r0 > 0.0:
+    start = 0.0
+    for k in range(m):
+        start = max(start, abs(res[k]))
+    if m > 0 and r0 > 0.0 and start > tolerance * r0:
         sigma = _precondition(m, res, z, pc, left, right, down, up)
         for k in range(m):
             d[k] = z[k]
@@ -486,6 +489,76 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             sigma = fresh
             for k in range(m):
                 d[k] = z[k] + beta * d[k]
+    return iterations, relative
+
+
+@nb.njit(cache=True, _nrt=False)
+def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
+            share, correction, tolerance, max_iterations, separation, fluid, pressure, index, ci, cj, left, right, down,
+            up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift,
+            body_inverse, body_current, body_sum, scale, result):
+    """Make the water's cells divergence free: solve for the pressure (in units of
+    ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
+    faces without flow through them; then subtract its gradient from the open faces next to water.
+
+    A dynamic body's closed faces are unknowns of the same solve (the variational coupling of
+    rigid bodies): the pressure in the water's cells beside them changes the body's velocity by
+    ``body_inverse`` (1 / mass, 1 / mass, 1 / moment) times its impulse (``scale`` = rho dx^2 times
+    the pressure, into the face), and the face then moves with the body. The system stays
+    symmetric and positive: each body adds W^T M^-1 W to the cells' matrix. ``body_sum`` ends as
+    each body's impulse (x, y, torque); its closed faces move with its new velocity.
+
+    A cell holding more particles than ``rest_mass`` times its ``share`` (its centre's share of
+    them at rest, less what static solids take of its reach) is asked to expand by ``correction`` of
+    its excess this substep, and one inside the water with fewer to contract.
+
+    Water does not pull: after a solve, the cells it left at a negative pressure are opened to the
+    air and the solve runs again without them, up to ``separation`` times (an active set for
+    p >= 0). Where water leaves a wall's sharp edge or parts from a body, the solve would otherwise
+    hold it back with a suction (a jet leaving a sharp-edged opening read 0.81 of sqrt(2 g h), its
+    upper edge slowed by a tension of 0.3 m of water at the lip; 0.84 without it).
+
+    ``result`` gets the conjugate gradient iterations (every solve's), the last solve's relative
+    residual, the largest and the mean excess density of the water's cells and the solves run."""
+    for i in range(nx):
+        for j in range(ny):
+            fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
+    iterations = 0
+    relative = 0.0
+    solves = 0
+    water = 0
+    worst = 0.0
+    total = 0.0
+    m = 0
+    entries = 0
+    for attempt in range(separation + 1):
+        m, entries, excess_worst, excess_total = _assemble(
+            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
+            share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, entry_cell,
+            entry_body, entry_w, entry_shift, body_inverse, body_current)
+        if attempt == 0:  # the density figures count every water cell
+            water = m
+            worst = excess_worst
+            total = excess_total
+        if attempt > 0:  # the last solve's pressure (where it pushed) as the first guess
+            for k in range(m):
+                x[k] = pressure[ci[k], cj[k]]
+        spent, relative = _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, res, z, d, pc, az,
+                                 entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, attempt > 0)
+        iterations += spent
+        solves += 1
+        if attempt == separation:
+            break
+        # water cannot pull: a cell the solve left under tension opens to the air, and the solve
+        # runs again without it (its particles fly on with the faces around them)
+        opened = 0
+        for k in range(m):
+            if x[k] < 0.0:
+                fluid[ci[k], cj[k]] = 2
+                opened += 1
+            pressure[ci[k], cj[k]] = max(x[k], 0.0)
+        if opened == 0:
+            break
     for i in range(nx):
         for j in range(ny):
             pressure[i, j] = 0.0
@@ -495,22 +568,26 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
         for j in range(ny):
             if u_closed[i, j]:
                 continue
-            if fluid[i - 1, j] and fluid[i, j]:
+            if fluid[i - 1, j] == 1 and fluid[i, j] == 1:
                 u[i, j] -= pressure[i, j] - pressure[i - 1, j]
-            elif fluid[i - 1, j]:
+            elif fluid[i - 1, j] == 1:
                 u[i, j] += pressure[i - 1, j] / _theta(mass, rest_mass, share, i - 1, j)
-            elif fluid[i, j]:
+            elif fluid[i, j] == 1:
                 u[i, j] -= pressure[i, j] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
         for j in range(1, ny):
             if v_closed[i, j]:
                 continue
-            if fluid[i, j - 1] and fluid[i, j]:
+            if fluid[i, j - 1] == 1 and fluid[i, j] == 1:
                 v[i, j] -= pressure[i, j] - pressure[i, j - 1]
-            elif fluid[i, j - 1]:
+            elif fluid[i, j - 1] == 1:
                 v[i, j] += pressure[i, j - 1] / _theta(mass, rest_mass, share, i, j - 1)
-            elif fluid[i, j]:
+            elif fluid[i, j] == 1:
                 v[i, j] -= pressure[i, j] / _theta(mass, rest_mass, share, i, j)
+    for i in range(nx):
+        for j in range(ny):
+            if fluid[i, j] == 2:  # an opened cell holds water for the faces' extrapolation
+                fluid[i, j] = 1
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
     # pressure lies at the cells' centres, half a cell off the face: the face gets the cell's
     # plus the weight of the half cell of water between them (``entry_shift``, g . (face - centre)
@@ -545,7 +622,8 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     result[0] = iterations
     result[1] = relative
     result[2] = worst
-    result[3] = total / m if m > 0 else 0.0
+    result[3] = total / water if water > 0 else 0.0
+    result[4] = solves
 
 
 @nb.njit(cache=True, inline="always")
@@ -762,14 +840,16 @@ class FlipSolver:
         self.correction = float(params["volume_correction"])
         self.tolerance = float(params["tolerance"])
         self.iterations = int(params["iterations"])
+        self.separation = int(params["separation"])
         self.rest_mass = (self.kernel_radius / self.spacing) ** 2
         self.max_density_error = 0.0
         self.mean_density_error = 0.0
         self.last_iterations = 0
         self.last_residual = 0.0
+        self.last_solves = 0
         self.capacity = 0
         self.colliders = None
-        self.result = np.zeros(4)
+        self.result = np.zeros(5)
 
     def attach(self, colliders, lower, upper, gravity=(0.0, -9.81)) -> None:
         """Lay the grid over ``lower``-``upper`` and close the faces the static colliders close."""
@@ -909,10 +989,11 @@ class FlipSolver:
         project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
                 self.v_closed, self.v_owner,
                 self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance,
-                self.iterations, self.fluid, self.pressure, self.index, *self.system, *self.entries,
+                self.iterations, self.separation, self.fluid, self.pressure, self.index, *self.system, *self.entries,
                 body_inverse, body_current, self.body_sum, density * dx * dx, self.result)
         self.last_iterations = int(self.result[0])
         self.last_residual = float(self.result[1])
+        self.last_solves = int(self.result[4])
         self.max_density_error = float(self.result[2])
         self.mean_density_error = float(self.result[3])
         known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,

@@ -76,6 +76,8 @@ SOLVER_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
         Parameter("volume_correction", 0.0, 1.0, "share of a cell's surplus (inner cells: lack) undone a substep"),
         Parameter("iterations", 1, 1000, "most conjugate gradient iterations of the pressure solve", integer=True),
         Parameter("tolerance", 0.0, 0.1, "relative residual at which the pressure solve stops"),
+        Parameter("separation", 0, 8, "pressure solves again with the cells left under tension opened to the air",
+                  integer=True),
     ),
 }
 
@@ -129,6 +131,7 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "volume_correction": 0.5,
             "iterations": 200,
             "tolerance": 1e-5,
+            "separation": 2,
         },
     },
     "honey": {
