@@ -1,13 +1,12 @@
 """The grid solver (FLIP / PIC with a pressure projection): the water keeps its volume, bodies
 sink or rise, sealed water stays put, and the bits do not depend on the threads. (Floating,
-a paddle, a dragged crate and a thin wall are tested with every solver in test_bodies.py and
-test_thin_wall.py.)"""
+a paddle, a dragged crate, a jet on a free body and a thin wall are tested with every solver in
+test_bodies.py and test_thin_wall.py.)"""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_bodies import jet_on_a_free_body
 
 from game.bench import measure
 from game.level import LevelError, parse_level
@@ -71,23 +70,6 @@ def test_a_level_names_the_grid_solver_and_only_its_parameters():
         pool(xsph=0.1)
     with pytest.raises(LevelError, match="fluid.params.cfl"):
         pool(cfl=5.0)
-
-
-def test_a_jet_pushes_a_free_body_downstream_and_loses_no_more_momentum_than_the_clamp_takes():
-    """The water's pressure on the body's faces is all the body gets (no gravity, an open world,
-    nothing has left it yet). The jet's particles the grid does not stop in time are stopped by
-    the swept clamp, whose share the body does not get (docs/solvers.md): at most a fifth of the
-    momentum is lost by 0.9 s (measured 0.17; pbf 0.002)."""
-    sim = Simulation(jet_on_a_free_body("flip"))
-    body = sim.world.bodies[0].body
-    sim.run(0.9)
-    assert sim.drained == 0
-    p = sim.particles
-    fluid = sim.particle_mass * p.velocity[: p.count].sum(axis=0)
-    solid = body.mass * np.array([body.velocity.x, body.velocity.y])
-    emitted = sim.particle_mass * sim.emitted * np.array([3.0, 0.0])
-    assert solid[0] > 0.05 * emitted[0] and body.position.x > 1.3
-    assert np.linalg.norm(fluid + solid - emitted) < 0.2 * np.linalg.norm(emitted), (fluid + solid, emitted, solid)
 
 
 def test_water_leaving_a_sharp_edged_opening_is_not_held_back_by_suction():
