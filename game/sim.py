@@ -298,14 +298,16 @@ class Simulation:
         self.far_box = (-reach, -reach, width + reach, height + reach)
         self.body_far_box = (-FAR_MARGIN, -FAR_MARGIN, width + FAR_MARGIN, height + FAR_MARGIN)
         lower, upper = (-margin, -margin), (width + margin, height + margin)
-        self.grid = Grid(lower, upper, h)
+        # a grid solver (flip) has no particle pairs: no neighbour grid (its cells' starts were 15 bytes
+        # a particle in the dam break)
+        self.on_grid = getattr(self.fluid, "uses_colliders", False)
+        self.grid = None if self.on_grid else Grid(lower, upper, h)
         shapes = [(shape, -1, group) for shape, group in self.world.static_shapes]
         for q, body in enumerate(self.world.bodies):
             group = level.colliders.index(body.collider)
             shapes += [(shape, q, group) for shape in body.shapes]
         self.colliders = ColliderSet(shapes, lower, upper, max(2.0 * h, 0.05))
-        self.on_grid = getattr(self.fluid, "uses_colliders", False)  # a grid solver: no pairs, no wall contacts
-        if self.on_grid:
+        if self.on_grid:  # no wall contacts either: the colliders are the grid's closed faces
             self.fluid.attach(self.colliders, lower, upper, self.gravity)
         self.has_bodies = bool(self.world.bodies)
         sleep_speed = float(self.params.get("sleep_speed", 0.0))

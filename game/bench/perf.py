@@ -127,8 +127,10 @@ class PhaseTimer:
 
         self._saved[(id(mod), "split")] = (mod, "split", split)
         mod.split = timed_split
-        instance = [(sim.grid, "sort", "grid"), (sim.fluid, "relax", "solver"), (sim.fluid, "viscosity", "solver"),
+        instance = [(sim.fluid, "relax", "solver"), (sim.fluid, "viscosity", "solver"),
                     (sim, "_step_bodies", "bodies"), (sim, "_zones", "zones")]
+        if sim.grid is not None:  # a grid solver sorts no neighbours
+            instance.append((sim.grid, "sort", "grid"))
         for owner, name, phase in instance:
             setattr(owner, name, self._wrap(phase, getattr(owner, name)))
         try:
