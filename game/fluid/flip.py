@@ -457,10 +457,10 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
     for k in range(m):
         res[k] = (rhs[k] - (az[k] if warm else 0.0)) if diag[k] > 0.0 else 0.0
     iterations = 0
-    relative = 0.0
     start = 0.0
     for k in range(m):
         start = max(start, abs(res[k]))
+    relative = start / r0 if r0 > 0.0 else 0.0
     if m > 0 and r0 > 0.0 and start > tolerance * r0:
         sigma = _precondition(m, res, z, pc, left, right, down, up)
         for k in range(m):
@@ -515,8 +515,8 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     Water does not pull: after a solve, the cells it left at a negative pressure are opened to the
     air and the solve runs again without them, up to ``separation`` times (an active set for
     p >= 0). Where water leaves a wall's sharp edge or parts from a body, the solve would otherwise
-    hold it back with a suction (a jet leaving a sharp-edged opening read 0.81 of sqrt(2 g h), its
-    upper edge slowed by a tension of 0.3 m of water at the lip; 0.84 without it).
+    hold it back with a suction (a jet leaving a sharp-edged opening read 0.81 of sqrt(2 g h)
+    without it, its upper edge slowed by a tension of 0.3 m of water at the lip; 0.84 with it).
 
     ``result`` gets the conjugate gradient iterations (every solve's), the last solve's relative
     residual, the largest and the mean excess density of the water's cells and the solves run."""
