@@ -298,8 +298,8 @@ class Simulation:
         self.far_box = (-reach, -reach, width + reach, height + reach)
         self.body_far_box = (-FAR_MARGIN, -FAR_MARGIN, width + FAR_MARGIN, height + FAR_MARGIN)
         lower, upper = (-margin, -margin), (width + margin, height + margin)
-        # a grid solver (flip) has no particle pairs: no neighbour grid (its cells' starts were 15 bytes
-        # a particle in the dam break)
+        # a grid solver (flip) has no particle pairs: no neighbour grid (its cells' starts took 13
+        # resident bytes a particle in the 10k dam break)
         self.on_grid = getattr(self.fluid, "uses_colliders", False)
         self.grid = None if self.on_grid else Grid(lower, upper, h)
         shapes = [(shape, -1, group) for shape, group in self.world.static_shapes]
