@@ -236,22 +236,22 @@ def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_
         for j in range(ny):
             if u_closed[i, j]:
                 q = u_owner[i, j]
-                if q < 0:
-                    u[i, j] = 0.0
-                else:
-                    omega = (body_current[q, 2] - body_previous[q, 2]) * inv
-                    y = oy + (j + 0.5) * dx
-                    u[i, j] = (body_current[q, 0] - body_previous[q, 0]) * inv - omega * (y - body_current[q, 1])
+                u[i, j] = 0.0 if q < 0 else (_moved(body_previous, body_current, q, 0, inv)
+                                              - _moved(body_previous, body_current, q, 2, inv)
+                                              * oy_of(j, oy, dx, body_current, q))
     for i in range(nx):
         for j in range(ny + 1):
             if v_closed[i, j]:
                 q = v_owner[i, j]
-                if q < 0:
-                    v[i, j] = 0.0
-                else:
-                    omega = (body_current[q, 2] - body_previous[q, 2]) * inv
-                    x = ox + (i + 0.5) * dx
-                    v[i, j] = (body_current[q, 1] - body_previous[q, 1]) * inv + omega * (x - body_current[q, 0])
+                v[i, j] = 0.0 if q < 0 else (_moved(body_previous, body_current, q, 1, inv)
+                                              + _moved(body_previous, body_current, q, 2, inv)
+                                              * ox_of(i, ox, dx, body_current, q))
+
+
+@nb.njit(cache=True, inline="always")
+def _moved(body_previous, body_current, q, c, inv):
+    """Body ``q``'s velocity over the substep in transform component ``c`` (x, y, angle)."""
+    return (body_current[q, c] - body_previous[q, c]) * inv
 
 
 @nb.njit(cache=True, _nrt=False)
