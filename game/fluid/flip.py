@@ -42,10 +42,11 @@ import math
 import numba as nb
 import numpy as np
 
-from game.physics.sweep import deepest_overlap, earliest_hit
+from game.physics.sweep import deepest_overlap, earliest_hit, signed_distance
 from game.threads import split
 
 CLOSED = 1  # a face's mark in the closed arrays (0: open)
+SAMPLES = 4  # lines across a face that measure how much of it a body covers (cover_faces)
 DIVERGED = 1e6  # a relative residual the solve gives up at: its pressure is dropped for the substep
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside (the
 # overlap query skips a polygon whose box is not nearer than its threshold: 0 would skip them all)
@@ -116,6 +117,120 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
             if k >= 0:
                 v_closed[i, j] = CLOSED
                 v_owner[i, j] = body[k]
+
+
+@nb.njit(cache=True, _nrt=False)
+def cover_faces(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, u_closed, u_owner, v_closed, v_owner, u_lo, u_hi, u_any,
+                v_lo, v_hi, v_any, q, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
+    """How much of each face in ``[i0, i1) x [j0, j1)`` body ``q`` covers, in ``SAMPLES`` lines
+    parallel to the line between the face's two cell centres, spread across the face: ``*_lo``
+    counts the lines that reach the body from the lower cell's end (the lower cell's water
+    presses on the body there), ``*_hi`` from the upper cell's, ``*_any`` every line that meets it.
+
+    Whether a face is closed stays :func:`classify`'s (its middle line): the counts weigh the
+    pressure a body gets and the water it moves through its faces by the part it covers, and an
+    open face's flow by the part it leaves. With whole faces a flat plank's ends took a cell's
+    width of pressure or none by where they lay on the grid: a torque of 3 N m at rest, the
+    restoring torque of 0.06 rad of tilt, and the plank rocked on calm water. An open face
+    covered in part gets ``q`` as its owner; one a static collider closes is left alone."""
+    i0 = max(i0, 0)
+    j0 = max(j0, 0)
+    i1 = min(i1, nx)
+    j1 = min(j1, ny)
+    cos = math.cos(body_current[q, 2])
+    sin = math.sin(body_current[q, 2])
+    for i in range(max(i0, 1), min(i1 + 1, nx)):
+        for j in range(j0, j1):
+            if not ((u_closed[i, j] and u_owner[i, j] < 0) or (solid[i - 1, j] and solid[i, j])
+                    or (u_owner[i, j] >= 0 and u_owner[i, j] != q)):
+                _cover(u_lo, u_hi, u_any, u_owner, i, j, ox + (i - 0.5) * dx, oy + (j + 0.5) * dx,
+                       1.0, 0.0, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
+                       body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current)
+    for i in range(i0, i1):
+        for j in range(max(j0, 1), min(j1 + 1, ny)):
+            if not ((v_closed[i, j] and v_owner[i, j] < 0) or (solid[i, j - 1] and solid[i, j])
+                    or (v_owner[i, j] >= 0 and v_owner[i, j] != q)):
+                _cover(v_lo, v_hi, v_any, v_owner, i, j, ox + (i + 0.5) * dx, oy + (j - 0.5) * dx,
+                       0.0, 1.0, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
+                       body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current)
+
+
+@nb.njit(cache=True, _nrt=False)
+def _cover(lo_count, hi_count, any_count, owner, i, j, sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a,
+           b, vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell,
+           gnx, gny, moving, body_current):
+    """:func:`cover_faces` for face (i, j), whose lines run along (ax, ay) from the lower cell's
+    centre (sx, sy): nothing when its centre lies farther from the body than any line across it."""
+    if _body_distance(sx + 0.5 * ax * dx, sy + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
+                      vertex_count, outer, body, moving, body_current) > 0.75 * dx:
+        return
+    lo, hi, hit = _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
+                                         vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
+                                         inv_cell, gnx, gny, moving, body_current)
+    lo_count[i, j] = lo
+    hi_count[i, j] = hi
+    any_count[i, j] = hit
+    if hit > 0 and owner[i, j] < 0:
+        owner[i, j] = q
+
+
+@nb.njit(cache=True, _nrt=False)
+def _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+           cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
+    """The ``SAMPLES`` lines of length ``dx`` along the axis (ax, ay) from the lower cell's centre
+    (sx, sy), shifted across it by their offset: how many reach body ``q`` from the start, from
+    the end, and at all (a line with both ends outside meets it only if the swept query says so)."""
+    lo = 0
+    hi = 0
+    hit = 0
+    for s in range(SAMPLES):
+        shift = ((s + 0.5) / SAMPLES - 0.5) * dx
+        px = sx + ay * shift  # across an axis: (ay, ax)
+        py = sy + ax * shift
+        ex = px + ax * dx
+        ey = py + ay * dx
+        d0 = _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                            moving, body_current)
+        d1 = _body_distance(ex, ey, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                            moving, body_current)
+        inside0 = d0 < INSIDE
+        inside1 = d1 < INSIDE
+        if inside0 or inside1:
+            hit += 1
+            if not inside0:
+                lo += 1
+            if not inside1:
+                hi += 1
+        elif d0 + d1 < dx:  # both ends outside: a thin part or a corner may still cross the line
+            _, _, _, _, _, k = earliest_hit(px, py, ex, ey, False, 0.0, kind, radius, a, b, vertices, vertex_start,
+                                            vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
+                                            inv_cell, gnx, gny, moving, body_current, body_current)
+            if k >= 0 and body[k] == q:
+                hit += 1
+                lo += 1
+                hi += 1
+    return lo, hi, hit
+
+
+@nb.njit(cache=True, inline="always")
+def _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, moving,
+                   body_current):
+    """Signed distance from p (world) to body ``q``'s nearest moving shape (below 0: inside);
+    ``cos``, ``sin`` of its angle."""
+    best = np.inf
+    rx = px - body_current[q, 0]
+    ry = py - body_current[q, 1]
+    lx = cos * rx + sin * ry
+    ly = -sin * rx + cos * ry
+    for m in range(moving.shape[0]):
+        k = moving[m]
+        if body[k] != q:
+            continue
+        d, _, _ = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
+        if d < best:
+            best = d
+    return best
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -236,16 +351,26 @@ def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_
         for j in range(ny):
             if u_closed[i, j]:
                 q = u_owner[i, j]
-                u[i, j] = 0.0 if q < 0 else (_moved(body_previous, body_current, q, 0, inv)
-                                              - _moved(body_previous, body_current, q, 2, inv)
-                                              * oy_of(j, oy, dx, body_current, q))
+                u[i, j] = 0.0 if q < 0 else body_u(j, oy, dx, inv, body_previous, body_current, q)
     for i in range(nx):
         for j in range(ny + 1):
             if v_closed[i, j]:
                 q = v_owner[i, j]
-                v[i, j] = 0.0 if q < 0 else (_moved(body_previous, body_current, q, 1, inv)
-                                              + _moved(body_previous, body_current, q, 2, inv)
-                                              * ox_of(i, ox, dx, body_current, q))
+                v[i, j] = 0.0 if q < 0 else body_v(i, ox, dx, inv, body_previous, body_current, q)
+
+
+@nb.njit(cache=True, inline="always")
+def body_u(j, oy, dx, inv, body_previous, body_current, q):
+    """Body ``q``'s horizontal velocity over the substep (1 / ``inv`` long) at row ``j``'s u faces."""
+    return (_moved(body_previous, body_current, q, 0, inv)
+            - _moved(body_previous, body_current, q, 2, inv) * oy_of(j, oy, dx, body_current, q))
+
+
+@nb.njit(cache=True, inline="always")
+def body_v(i, ox, dx, inv, body_previous, body_current, q):
+    """The same upward, at column ``i``'s v faces."""
+    return (_moved(body_previous, body_current, q, 1, inv)
+            + _moved(body_previous, body_current, q, 2, inv) * ox_of(i, ox, dx, body_current, q))
 
 
 @nb.njit(cache=True, inline="always")
@@ -335,12 +460,16 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 
 @nb.njit(cache=True, _nrt=False)
-def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-              share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, entry_cell,
-              entry_body, entry_w, entry_shift, body_inverse, body_current):
+def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo,
+              v_hi, v_any, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up,
+              group, queue, diag, rhs, pc, airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse,
+              body_previous, body_current):
     """The pressure system over the cells ``fluid`` marks 1 (project's docstring): the cells'
-    numbering, neighbours, diagonal and right-hand side, the body entries and the MIC(0) factor.
-    Returns the cells, the entries, and the cells' largest and summed excess of particles."""
+    numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
+    the face a body leaves open, 1 where none covers it), diagonal and right-hand side, the body
+    entries and the MIC(0) factor. ``airy`` gets each cell's open faces to the air. Returns the
+    cells, the entries, and the cells' largest and summed excess of particles."""
+    inv = 1.0 / dt
     m = 0
     for i in range(nx):
         for j in range(ny):
@@ -362,39 +491,64 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
             right[k] = -1
             down[k] = -1
             up[k] = -1
-            e = 0.0
-            # each face: open (a neighbour or air), or closed by a dynamic body (an entry: the
-            # cell's outward normal s and the face's velocity per body velocity, w = s J)
+            wr[k] = 1.0
+            wu[k] = 1.0
+            # each face: open (to a neighbour or the air), or closed; a body may cover part of an
+            # open face and need not cover all of a closed one (cover_faces): the water flows through
+            # the part left open, and where the body covers the face (an entry: the cell's outward
+            # normal s and the face's velocity per body velocity, w = s J, times the part) the
+            # body's velocity moves the water and the cell's pressure pushes the body
             # a face to an air cell: the surface lies theta of the way to its centre
             air = 1.0 / _theta(mass, rest_mass, share, i, j)
+            e = 0.0
+            open_air = 0.0
+            q = u_owner[i, j]
+            w, c = _parts(u_closed[i, j], q, u_hi[i, j], u_any[i, j])
             if not u_closed[i, j]:
-                e += 1.0 if index[i - 1, j] >= 0 else air
                 left[k] = index[i - 1, j]
-            elif u_owner[i, j] >= 0 and body_inverse[u_owner[i, j], 0] > 0.0:
-                q = u_owner[i, j]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, -1.0, 0.0,
-                                 oy_of(j, oy, dx, body_current, q), -0.5 * gx * dt)
+                e += w if left[k] >= 0 else w * air
+                open_air += 0.0 if left[k] >= 0 else w
+            f_left = _flux(u_closed[i, j], w, c, u[i, j],
+                          body_u(j, oy, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
+            if c > 0.0 and body_inverse[q, 0] > 0.0:
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, -c, 0.0,
+                                 c * oy_of(j, oy, dx, body_current, q), -0.5 * gx * dt)
+            q = u_owner[i + 1, j]
+            w, c = _parts(u_closed[i + 1, j], q, u_lo[i + 1, j], u_any[i + 1, j])
             if not u_closed[i + 1, j]:
-                e += 1.0 if index[i + 1, j] >= 0 else air
                 right[k] = index[i + 1, j]
-            elif u_owner[i + 1, j] >= 0 and body_inverse[u_owner[i + 1, j], 0] > 0.0:
-                q = u_owner[i + 1, j]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 1.0, 0.0,
-                                 -oy_of(j, oy, dx, body_current, q), 0.5 * gx * dt)
+                wr[k] = w
+                e += w if right[k] >= 0 else w * air
+                open_air += 0.0 if right[k] >= 0 else w
+            f_right = _flux(u_closed[i + 1, j], w, c, u[i + 1, j],
+                          body_u(j, oy, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
+            if c > 0.0 and body_inverse[q, 0] > 0.0:
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, c, 0.0,
+                                 -c * oy_of(j, oy, dx, body_current, q), 0.5 * gx * dt)
+            q = v_owner[i, j]
+            w, c = _parts(v_closed[i, j], q, v_hi[i, j], v_any[i, j])
             if not v_closed[i, j]:
-                e += 1.0 if index[i, j - 1] >= 0 else air
                 down[k] = index[i, j - 1]
-            elif v_owner[i, j] >= 0 and body_inverse[v_owner[i, j], 0] > 0.0:
-                q = v_owner[i, j]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, -1.0,
-                                 -ox_of(i, ox, dx, body_current, q), -0.5 * gy * dt)
+                e += w if down[k] >= 0 else w * air
+                open_air += 0.0 if down[k] >= 0 else w
+            f_down = _flux(v_closed[i, j], w, c, v[i, j],
+                          body_v(i, ox, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
+            if c > 0.0 and body_inverse[q, 0] > 0.0:
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, -c,
+                                 -c * ox_of(i, ox, dx, body_current, q), -0.5 * gy * dt)
+            q = v_owner[i, j + 1]
+            w, c = _parts(v_closed[i, j + 1], q, v_lo[i, j + 1], v_any[i, j + 1])
             if not v_closed[i, j + 1]:
-                e += 1.0 if index[i, j + 1] >= 0 else air
                 up[k] = index[i, j + 1]
-            elif v_owner[i, j + 1] >= 0 and body_inverse[v_owner[i, j + 1], 0] > 0.0:
-                q = v_owner[i, j + 1]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, 1.0,
-                                 ox_of(i, ox, dx, body_current, q), 0.5 * gy * dt)
+                wu[k] = w
+                e += w if up[k] >= 0 else w * air
+                open_air += 0.0 if up[k] >= 0 else w
+            f_up = _flux(v_closed[i, j + 1], w, c, v[i, j + 1],
+                          body_v(i, ox, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
+            if c > 0.0 and body_inverse[q, 0] > 0.0:
+                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, c,
+                                 c * ox_of(i, ox, dx, body_current, q), 0.5 * gy * dt)
+            airy[k] = open_air
             diag[k] = e
             excess = mass[i, j] / (rest_mass * share[i, j]) - 1.0
             if excess > worst:
@@ -406,7 +560,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
                      and _filled(i, j - 1, nx, ny, cell, solid) and _filled(i, j + 1, nx, ny, cell, solid))
             lowest = -0.5 if inner else 0.0
             source = correction * min(max(excess, lowest), 1.0) * dx / dt
-            rhs[k] = source - (u[i + 1, j] - u[i, j] + v[i, j + 1] - v[i, j])
+            rhs[k] = source - (f_right - f_left + f_up - f_down)
     # a cell no open face leads out of (water shut in between a body and a wall, or in a pocket
     # of a body) takes no part: its water cannot move but with the body, and as an unknown it
     # could only hold the body to the water's volume there (its particles move with the faces
@@ -421,7 +575,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
                 entry_w[kept, c] = entry_w[e, c]
             kept += 1
     entries = kept
-    _ground_sealed(m, left, right, down, up, diag, group, queue)
+    _ground_sealed(m, left, right, down, up, diag, airy, group, queue)
     tau = 0.97
     for k in range(m):
         e = diag[k]
@@ -430,10 +584,10 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
             continue
         left_k = left[k]
         if left_k >= 0:
-            e -= pc[left_k] * pc[left_k] * (1.0 + tau * (1.0 if up[left_k] >= 0 else 0.0))
+            e -= pc[left_k] * pc[left_k] * wr[left_k] * (wr[left_k] + tau * (wu[left_k] if up[left_k] >= 0 else 0.0))
         down_k = down[k]
         if down_k >= 0:
-            e -= pc[down_k] * pc[down_k] * (1.0 + tau * (1.0 if right[down_k] >= 0 else 0.0))
+            e -= pc[down_k] * pc[down_k] * wu[down_k] * (wu[down_k] + tau * (wr[down_k] if right[down_k] >= 0 else 0.0))
         if e < 0.25 * diag[k]:
             e = diag[k]
         pc[k] = 1.0 / math.sqrt(e)
@@ -441,8 +595,8 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
 
 
 @nb.njit(cache=True, _nrt=False)
-def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, res, z, d, pc, az, entries, entry_cell,
-           entry_body, entry_w, body_inverse, body_sum, scale, warm):
+def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries,
+           entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
     """Conjugate gradients with the MIC(0) factor ``pc``, from x = 0 or (``warm``) from the x given,
     to a largest residual of ``tolerance`` times the right-hand side's; returns the iterations and
     that ratio reached (a diverged solve leaves x = 0)."""
@@ -452,7 +606,7 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
             x[k] = 0.0
         r0 = max(r0, abs(rhs[k]) if diag[k] > 0.0 else 0.0)
     if warm:
-        _multiply(m, x, az, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w, body_inverse,
+        _multiply(m, x, az, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w, body_inverse,
                   body_sum, scale)
     for k in range(m):
         res[k] = (rhs[k] - (az[k] if warm else 0.0)) if diag[k] > 0.0 else 0.0
@@ -462,12 +616,12 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
         start = max(start, abs(res[k]))
     relative = start / r0 if r0 > 0.0 else 0.0
     if m > 0 and r0 > 0.0 and start > tolerance * r0:
-        sigma = _precondition(m, res, z, pc, left, right, down, up)
+        sigma = _precondition(m, res, z, pc, left, right, down, up, wr, wu)
         for k in range(m):
             d[k] = z[k]
         while iterations < max_iterations:
             iterations += 1
-            dot = _multiply(m, d, az, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w,
+            dot = _multiply(m, d, az, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w,
                             body_inverse, body_sum, scale)
             if dot <= 0.0:
                 break
@@ -484,7 +638,7 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
                 for k in range(m):
                     x[k] = 0.0
                 break
-            fresh = _precondition(m, res, z, pc, left, right, down, up)
+            fresh = _precondition(m, res, z, pc, left, right, down, up, wr, wu)
             beta = fresh / sigma
             sigma = fresh
             for k in range(m):
@@ -493,10 +647,11 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
 
 
 @nb.njit(cache=True, _nrt=False)
-def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-            share, correction, tolerance, max_iterations, separation, fluid, pressure, index, ci, cj, left, right, down,
-            up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift,
-            body_inverse, body_current, body_sum, scale, result):
+def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo, v_hi,
+            v_any, solid, cell, mass, rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure,
+            index, ci, cj, left, right, down, up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body,
+            entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale,
+            result):
     """Make the water's cells divergence free: solve for the pressure (in units of
     ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
     faces without flow through them; then subtract its gradient from the open faces next to water.
@@ -533,9 +688,10 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     entries = 0
     for attempt in range(separation + 1):
         m, entries, excess_worst, excess_total = _assemble(
-            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-            share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, entry_cell,
-            entry_body, entry_w, entry_shift, body_inverse, body_current)
+            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo, v_hi,
+            v_any, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group,
+            queue, diag, rhs, pc, az, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse,
+            body_previous, body_current)
         if attempt == 0:  # the density figures count every water cell
             water = m
             worst = excess_worst
@@ -543,8 +699,9 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
         if attempt > 0:  # the last solve's pressure (where it pushed) as the first guess
             for k in range(m):
                 x[k] = pressure[ci[k], cj[k]]
-        spent, relative = _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, res, z, d, pc, az,
-                                 entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, attempt > 0)
+        spent, relative = _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d,
+                                 pc, az, entries, entry_cell, entry_body, entry_w,
+                                 body_inverse, body_sum, scale, attempt > 0)
         iterations += spent
         solves += 1
         if attempt == separation:
@@ -640,6 +797,23 @@ def _entry(entry_cell, entry_body, entry_w, entry_shift, n, k, q, wx, wy, arm, s
 
 
 @nb.njit(cache=True, inline="always")
+def _parts(closed, q, side, hit):
+    """A face's share open to the water and the share body ``q`` covers on this cell's side."""
+    if q < 0:
+        return (0.0 if closed else 1.0), 0.0
+    return (0.0 if closed else 1.0 - hit / SAMPLES), side / SAMPLES
+
+
+@nb.njit(cache=True, inline="always")
+def _flux(closed, w, c, value, body_value):
+    """The flow through a face: its open part at the field's ``value``, the covered part at the
+    body's (a closed face's field is its owner's velocity, or 0 for a static collider's)."""
+    if closed:
+        return c * value
+    return w * value + c * body_value
+
+
+@nb.njit(cache=True, inline="always")
 def oy_of(j, oy, dx, body_current, q):
     """Height of row ``j``'s cell centres above body ``q``'s centre."""
     return oy + (j + 0.5) * dx - body_current[q, 1]
@@ -652,19 +826,19 @@ def ox_of(i, ox, dx, body_current, q):
 
 
 @nb.njit(cache=True, _nrt=False)
-def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w, body_inverse,
+def _multiply(m, d, out, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w, body_inverse,
               body_sum, scale):
     """out = (A + W^T M^-1 W scale) d; returns d . out."""
     for k in range(m):
         t = diag[k] * d[k]
         if left[k] >= 0:
-            t -= d[left[k]]
+            t -= wr[left[k]] * d[left[k]]
         if right[k] >= 0:
-            t -= d[right[k]]
+            t -= wr[k] * d[right[k]]
         if down[k] >= 0:
-            t -= d[down[k]]
+            t -= wu[down[k]] * d[down[k]]
         if up[k] >= 0:
-            t -= d[up[k]]
+            t -= wu[k] * d[up[k]]
         out[k] = t
     if entries > 0:
         body_sum[:, :] = 0.0
@@ -687,7 +861,7 @@ def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry
 
 
 @nb.njit(cache=True, _nrt=False)
-def _ground_sealed(m, left, right, down, up, diag, group, queue):
+def _ground_sealed(m, left, right, down, up, diag, airy, group, queue):
     """Give every group of water cells that no air face bounds (water sealed in static solids, in a
     kinematic body, or between a body and a wall) one air face of its own at its first cell:
     without one its pressure has no reference, the matrix is singular (a body's faces do not
@@ -707,15 +881,12 @@ def _ground_sealed(m, left, right, down, up, diag, group, queue):
         while head < tail:
             k = queue[head]
             head += 1
-            links = 0
             for other in (left[k], right[k], down[k], up[k]):
-                if other >= 0:
-                    links += 1
-                    if group[other] < 0:
-                        group[other] = start
-                        queue[tail] = other
-                        tail += 1
-            if diag[k] > links + 1e-9:
+                if other >= 0 and group[other] < 0:
+                    group[other] = start
+                    queue[tail] = other
+                    tail += 1
+            if airy[k] > 1e-9:
                 grounded = True
         if not grounded:
             diag[start] += 1.0
@@ -752,22 +923,22 @@ def _filled(i, j, nx, ny, cell, solid):
 
 
 @nb.njit(cache=True, _nrt=False)
-def _precondition(m, res, z, pc, left, right, down, up):
+def _precondition(m, res, z, pc, left, right, down, up, wr, wu):
     """z = M^-1 res for the MIC(0) factor ``pc`` (cells in column order: left and down come
-    first); returns z . res."""
+    first; ``wr``, ``wu``: the weights of each cell's links right and up); returns z . res."""
     for k in range(m):
         t = res[k]
         if left[k] >= 0:
-            t += z[left[k]] * pc[left[k]]
+            t += z[left[k]] * pc[left[k]] * wr[left[k]]
         if down[k] >= 0:
-            t += z[down[k]] * pc[down[k]]
+            t += z[down[k]] * pc[down[k]] * wu[down[k]]
         z[k] = t * pc[k]
     for k in range(m - 1, -1, -1):
         t = z[k]
         if right[k] >= 0:
-            t += z[right[k]] * pc[k]
+            t += z[right[k]] * pc[k] * wr[k]
         if up[k] >= 0:
-            t += z[up[k]] * pc[k]
+            t += z[up[k]] * pc[k] * wu[k]
         z[k] = t * pc[k]
     total = 0.0
     for k in range(m):
@@ -886,6 +1057,9 @@ class FlipSolver:
         self.v_closed = self.v_closed_static.copy()
         self.v_owner = self.v_owner_static.copy()
         self.bodies_closed = False  # whether the arrays above hold faces that bodies closed
+        # how much of each face the bodies cover (cover_faces: lines of SAMPLES from the lower cell,
+        # the upper and either), none where no body is
+        self.cover = tuple(np.zeros(shape, np.uint8) for shape in [(nx + 1, ny)] * 3 + [(nx, ny + 1)] * 3)
         self.u = np.zeros((nx + 1, ny))
         self.u_old = np.zeros_like(self.u)
         self.uw = self.u_old  # the transfer's weights, until the field before the solve is kept there
@@ -901,6 +1075,7 @@ class FlipSolver:
         self.index = np.zeros((nx, ny), np.int32)
         self.system = self._system(0)
         self.entries = self._entries(0)
+        self.weights = (np.ones(0), np.ones(0))  # each water cell's links right and up: 1 unless a body covers part
         self.body_sum = np.zeros((1, 3))
 
     @staticmethod
@@ -937,10 +1112,13 @@ class FlipSolver:
         self.u_owner[:] = self.u_owner_static
         self.v_closed[:] = self.v_closed_static
         self.v_owner[:] = self.v_owner_static
+        for counts in self.cover:
+            counts[:] = 0
         if c.moving.shape[0] == 0:
             return
         dx = self.kernel_radius
         ox, oy = self.origin
+        boxes = []
         for q in np.unique(c.body[c.moving]):
             x, y, _, reach = body_current[q]
             i0 = int(math.floor((x - reach - ox) / dx)) - 1
@@ -949,9 +1127,14 @@ class FlipSolver:
             j1 = int(math.floor((y + reach - oy) / dx)) + 2
             if i1 <= 0 or j1 <= 0 or i0 >= self.nx or j0 >= self.ny:
                 continue
+            boxes.append((q, i0, i1, j0, j1))
             classify(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.owner, self.u_closed,
                      self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), self.no_static, c.cell_shapes,
                      c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
+        for q, i0, i1, j0, j1 in boxes:  # once every body's cells are marked
+            cover_faces(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.u_closed, self.u_owner,
+                        self.v_closed, self.v_owner, *self.cover, q, *self._shapes(c), self.no_static, c.cell_shapes,
+                        c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
         owned = 2 * (int(np.count_nonzero(self.u_owner >= 0)) + int(np.count_nonzero(self.v_owner >= 0)))
         if len(self.entries[0]) < owned:
             self.entries = self._entries(owned)
@@ -973,6 +1156,7 @@ class FlipSolver:
         wet = int(np.count_nonzero(self.cell))  # at least as many as the water's cells
         if len(self.system[0]) < wet:
             self.system = self._system(wet + wet // 4)
+            self.weights = (np.ones(wet + wet // 4), np.ones(wet + wet // 4))
         if not moving:
             body_previous = body_current = self.no_bodies
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
@@ -986,11 +1170,12 @@ class FlipSolver:
             body_inverse = self.no_bodies[:, :3]
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
-        project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
-                self.v_closed, self.v_owner,
-                self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance,
-                self.iterations, self.separation, self.fluid, self.pressure, self.index, *self.system, *self.entries,
-                body_inverse, body_current, self.body_sum, density * dx * dx, self.result)
+        u_lo, u_hi, u_any, v_lo, v_hi, v_any = self.cover
+        project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, u_lo,
+                u_hi, u_any, self.v, self.v_closed, self.v_owner, v_lo, v_hi, v_any, self.solid, self.cell, self.mass,
+                self.rest_mass, self.share, self.correction, self.tolerance, self.iterations, self.separation,
+                self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights, body_inverse,
+                body_previous, body_current, self.body_sum, density * dx * dx, self.result)
         self.last_iterations = int(self.result[0])
         self.last_residual = float(self.result[1])
         self.last_solves = int(self.result[4])
