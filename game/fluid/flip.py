@@ -121,12 +121,14 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
 
 @nb.njit(cache=True, _nrt=False)
 def cover_faces(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, u_closed, u_owner, v_closed, v_owner, u_lo, u_hi, u_any,
-                v_lo, v_hi, v_any, q, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                v_lo, v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, q, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                 cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """How much of each face in ``[i0, i1) x [j0, j1)`` body ``q`` covers, in ``SAMPLES`` lines
     parallel to the line between the face's two cell centres, spread across the face: ``*_lo``
     counts the lines that reach the body from the lower cell's end (the lower cell's water
-    presses on the body there), ``*_hi`` from the upper cell's, ``*_any`` every line that meets it.
+    presses on the body there), ``*_hi`` from the upper cell's, ``*_any`` every line that meets it;
+    ``*_lo_at`` and ``*_hi_at`` get the mean share of the way from that cell's centre at which the
+    lines reach the body's surface (where the cell's pressure acts on it).
 
     Whether a face is closed stays :func:`classify`'s (its middle line): the counts weigh the
     pressure a body gets and the water it moves through its faces by the part it covers, and an
@@ -144,20 +146,20 @@ def cover_faces(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, u_closed, u_owner, v_
         for j in range(j0, j1):
             if not ((u_closed[i, j] and u_owner[i, j] < 0) or (solid[i - 1, j] and solid[i, j])
                     or (u_owner[i, j] >= 0 and u_owner[i, j] != q)):
-                _cover(u_lo, u_hi, u_any, u_owner, i, j, ox + (i - 0.5) * dx, oy + (j + 0.5) * dx,
+                _cover(u_lo, u_hi, u_any, u_lo_at, u_hi_at, u_owner, i, j, ox + (i - 0.5) * dx, oy + (j + 0.5) * dx,
                        1.0, 0.0, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
                        body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current)
     for i in range(i0, i1):
         for j in range(max(j0, 1), min(j1 + 1, ny)):
             if not ((v_closed[i, j] and v_owner[i, j] < 0) or (solid[i, j - 1] and solid[i, j])
                     or (v_owner[i, j] >= 0 and v_owner[i, j] != q)):
-                _cover(v_lo, v_hi, v_any, v_owner, i, j, ox + (i + 0.5) * dx, oy + (j - 0.5) * dx,
+                _cover(v_lo, v_hi, v_any, v_lo_at, v_hi_at, v_owner, i, j, ox + (i + 0.5) * dx, oy + (j - 0.5) * dx,
                        0.0, 1.0, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
                        body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current)
 
 
 @nb.njit(cache=True, _nrt=False)
-def _cover(lo_count, hi_count, any_count, owner, i, j, sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a,
+def _cover(lo_count, hi_count, any_count, lo_at, hi_at, owner, i, j, sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a,
            b, vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell,
            gnx, gny, moving, body_current):
     """:func:`cover_faces` for face (i, j), whose lines run along (ax, ay) from the lower cell's
@@ -165,12 +167,14 @@ def _cover(lo_count, hi_count, any_count, owner, i, j, sx, sy, ax, ay, dx, q, co
     if _body_distance(sx + 0.5 * ax * dx, sy + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
                       vertex_count, outer, body, moving, body_current) > 0.75 * dx:
         return
-    lo, hi, hit = _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
+    lo, hi, hit, lo_sum, hi_sum = _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
                                          vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
                                          inv_cell, gnx, gny, moving, body_current)
     lo_count[i, j] = lo
     hi_count[i, j] = hi
     any_count[i, j] = hit
+    lo_at[i, j] = lo_sum / lo if lo > 0 else 0.5
+    hi_at[i, j] = hi_sum / hi if hi > 0 else 0.5
     if hit > 0 and owner[i, j] < 0:
         owner[i, j] = q
 
@@ -180,10 +184,15 @@ def _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex
            cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """The ``SAMPLES`` lines of length ``dx`` along the axis (ax, ay) from the lower cell's centre
     (sx, sy), shifted across it by their offset: how many reach body ``q`` from the start, from
-    the end, and at all (a line with both ends outside meets it only if the swept query says so)."""
+    the end, and at all (a line with both ends outside meets it only if the swept query says so),
+    and the sums of the shares of the way from the start and from the end at which they reach its
+    surface (between an end outside and one inside, where the signed distance is 0 along the line:
+    exact for a flat surface)."""
     lo = 0
     hi = 0
     hit = 0
+    lo_at = 0.0
+    hi_at = 0.0
     for s in range(SAMPLES):
         shift = ((s + 0.5) / SAMPLES - 0.5) * dx
         px = sx + ay * shift  # across an axis: (ay, ax)
@@ -200,17 +209,21 @@ def _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex
             hit += 1
             if not inside0:
                 lo += 1
+                lo_at += d0 / (d0 - d1)
             if not inside1:
                 hi += 1
+                hi_at += d1 / (d1 - d0)
         elif d0 + d1 < dx:  # both ends outside: a thin part or a corner may still cross the line
-            _, _, _, _, _, k = earliest_hit(px, py, ex, ey, False, 0.0, kind, radius, a, b, vertices, vertex_start,
+            t, _, _, _, _, k = earliest_hit(px, py, ex, ey, False, 0.0, kind, radius, a, b, vertices, vertex_start,
                                             vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
                                             inv_cell, gnx, gny, moving, body_current, body_current)
             if k >= 0 and body[k] == q:
                 hit += 1
                 lo += 1
                 hi += 1
-    return lo, hi, hit
+                lo_at += t
+                hi_at += 1.0 - t
+    return lo, hi, hit, lo_at, hi_at
 
 
 @nb.njit(cache=True, inline="always")
@@ -461,7 +474,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 @nb.njit(cache=True, _nrt=False)
 def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo,
-              v_hi, v_any, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up,
+              v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up,
               group, queue, diag, rhs, pc, airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse,
               body_previous, body_current):
     """The pressure system over the cells ``fluid`` marks 1 (project's docstring): the cells'
@@ -512,7 +525,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, 
                           body_u(j, oy, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
             if c > 0.0 and body_inverse[q, 0] > 0.0:
                 entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, -c, 0.0,
-                                 c * oy_of(j, oy, dx, body_current, q), -0.5 * gx * dt)
+                                 c * oy_of(j, oy, dx, body_current, q), -gx * dt * u_hi_at[i, j])
             q = u_owner[i + 1, j]
             w, c = _parts(u_closed[i + 1, j], q, u_lo[i + 1, j], u_any[i + 1, j])
             if not u_closed[i + 1, j]:
@@ -524,7 +537,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, 
                           body_u(j, oy, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
             if c > 0.0 and body_inverse[q, 0] > 0.0:
                 entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, c, 0.0,
-                                 -c * oy_of(j, oy, dx, body_current, q), 0.5 * gx * dt)
+                                 -c * oy_of(j, oy, dx, body_current, q), gx * dt * u_lo_at[i + 1, j])
             q = v_owner[i, j]
             w, c = _parts(v_closed[i, j], q, v_hi[i, j], v_any[i, j])
             if not v_closed[i, j]:
@@ -535,7 +548,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, 
                           body_v(i, ox, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
             if c > 0.0 and body_inverse[q, 0] > 0.0:
                 entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, -c,
-                                 -c * ox_of(i, ox, dx, body_current, q), -0.5 * gy * dt)
+                                 -c * ox_of(i, ox, dx, body_current, q), -gy * dt * v_hi_at[i, j])
             q = v_owner[i, j + 1]
             w, c = _parts(v_closed[i, j + 1], q, v_lo[i, j + 1], v_any[i, j + 1])
             if not v_closed[i, j + 1]:
@@ -547,7 +560,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, 
                           body_v(i, ox, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
             if c > 0.0 and body_inverse[q, 0] > 0.0:
                 entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, c,
-                                 c * ox_of(i, ox, dx, body_current, q), 0.5 * gy * dt)
+                                 c * ox_of(i, ox, dx, body_current, q), gy * dt * v_lo_at[i, j + 1])
             airy[k] = open_air
             diag[k] = e
             excess = mass[i, j] / (rest_mass * share[i, j]) - 1.0
@@ -595,8 +608,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, 
 
 
 @nb.njit(cache=True, _nrt=False)
-def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries,
-           entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
+def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
     """Conjugate gradients with the MIC(0) factor ``pc``, from x = 0 or (``warm``) from the x given,
     to a largest residual of ``tolerance`` times the right-hand side's; returns the iterations and
     that ratio reached (a diverged solve leaves x = 0)."""
@@ -648,10 +660,9 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rh
 
 @nb.njit(cache=True, _nrt=False)
 def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo, v_hi,
-            v_any, solid, cell, mass, rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure,
+            v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, solid, cell, mass, rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure,
             index, ci, cj, left, right, down, up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body,
-            entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale,
-            result):
+            entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
     ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
     faces without flow through them; then subtract its gradient from the open faces next to water.
@@ -689,7 +700,7 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_
     for attempt in range(separation + 1):
         m, entries, excess_worst, excess_total = _assemble(
             nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo, v_hi,
-            v_any, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group,
+            v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group,
             queue, diag, rhs, pc, az, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse,
             body_previous, body_current)
         if attempt == 0:  # the density figures count every water cell
@@ -1059,7 +1070,8 @@ class FlipSolver:
         self.bodies_closed = False  # whether the arrays above hold faces that bodies closed
         # how much of each face the bodies cover (cover_faces: lines of SAMPLES from the lower cell,
         # the upper and either), none where no body is
-        self.cover = tuple(np.zeros(shape, np.uint8) for shape in [(nx + 1, ny)] * 3 + [(nx, ny + 1)] * 3)
+        self.cover = (tuple(np.zeros(shape, np.uint8) for shape in [(nx + 1, ny)] * 3 + [(nx, ny + 1)] * 3)
+                      + tuple(np.zeros(shape, np.float32) for shape in [(nx + 1, ny)] * 2 + [(nx, ny + 1)] * 2))
         self.u = np.zeros((nx + 1, ny))
         self.u_old = np.zeros_like(self.u)
         self.uw = self.u_old  # the transfer's weights, until the field before the solve is kept there
@@ -1170,9 +1182,10 @@ class FlipSolver:
             body_inverse = self.no_bodies[:, :3]
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
-        u_lo, u_hi, u_any, v_lo, v_hi, v_any = self.cover
+        u_lo, u_hi, u_any, v_lo, v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at = self.cover
         project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, u_lo,
-                u_hi, u_any, self.v, self.v_closed, self.v_owner, v_lo, v_hi, v_any, self.solid, self.cell, self.mass,
+                u_hi, u_any, self.v, self.v_closed, self.v_owner, v_lo, v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at,
+                self.solid, self.cell, self.mass,
                 self.rest_mass, self.share, self.correction, self.tolerance, self.iterations, self.separation,
                 self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights, body_inverse,
                 body_previous, body_current, self.body_sum, density * dx * dx, self.result)
