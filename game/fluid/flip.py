@@ -120,83 +120,87 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
 
 
 @nb.njit(cache=True, _nrt=False)
-def cover_faces(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, u_closed, u_owner, v_closed, v_owner, u_lo, u_hi, u_any,
-                v_lo, v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, q, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
-                cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
-    """How much of each face in ``[i0, i1) x [j0, j1)`` body ``q`` covers, in ``SAMPLES`` lines
-    parallel to the line between the face's two cell centres, spread across the face: ``*_lo``
-    counts the lines that reach the body from the lower cell's end (the lower cell's water
-    presses on the body there), ``*_hi`` from the upper cell's, ``*_any`` every line that meets it;
-    ``*_lo_at`` and ``*_hi_at`` get the mean share of the way from that cell's centre at which the
-    lines reach the body's surface (where the cell's pressure acts on it).
+def cover_faces(q, ox, oy, dx, nx, ny, solid, u_closed, u_owner, v_closed, v_owner, cover, box, kind, radius, a, b,
+                vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
+                inv_cell, gnx, gny, moving, body_current):
+    """How much of each face in body ``q``'s box (``box[q]``: its first column and row, its
+    columns and rows, and where its faces start in ``cover``) the body covers, in ``SAMPLES``
+    lines parallel to the line between the face's two cell centres, spread across the face. Each
+    face gets ``COVER`` numbers (:func:`_slot`): how many lines reach the body from the lower
+    cell's centre (that cell's water presses on the body there), how many from the upper's, how
+    many meet it at all, and for each of the two sides the mean share of a cell from the centre
+    to where the lines reach the body's surface and the mean offset of those lines across the
+    face, in cells (where the cell's pressure acts on the body).
 
-    Whether a face is closed stays :func:`classify`'s (its middle line): the counts weigh the
-    pressure a body gets and the water it moves through its faces by the part it covers, and an
-    open face's flow by the part it leaves. With whole faces a flat plank's ends took a cell's
-    width of pressure or none by where they lay on the grid: a torque of 3 N m at rest, the
-    restoring torque of 0.06 rad of tilt, and the plank rocked on calm water. An open face
+    Whether a face is closed stays :func:`classify`'s (its middle line); from a water cell beside
+    a cell whose centre is inside the body, the lines run on through that cell (its water is not
+    in the solve). The counts weigh the pressure the body gets and the water it moves through the
+    face by the part it covers, and an open face's flow by the part it leaves. An open face
     covered in part gets ``q`` as its owner; one a static collider closes is left alone."""
-    i0 = max(i0, 0)
-    j0 = max(j0, 0)
-    i1 = min(i1, nx)
-    j1 = min(j1, ny)
+    i0 = box[q, 0]
+    j0 = box[q, 1]
+    i1 = i0 + box[q, 2]
+    j1 = j0 + box[q, 3]
     cos = math.cos(body_current[q, 2])
     sin = math.sin(body_current[q, 2])
     for i in range(max(i0, 1), min(i1 + 1, nx)):
         for j in range(j0, j1):
-            if not ((u_closed[i, j] and u_owner[i, j] < 0) or (solid[i - 1, j] and solid[i, j])
-                    or (u_owner[i, j] >= 0 and u_owner[i, j] != q)):
-                _cover(u_lo, u_hi, u_any, u_lo_at, u_hi_at, u_owner, i, j, ox + (i - 0.5) * dx, oy + (j + 0.5) * dx,
-                       1.0, 0.0, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
-                       body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current)
+            if (u_closed[i, j] and u_owner[i, j] < 0) or (solid[i - 1, j] and solid[i, j]):
+                continue
+            if u_owner[i, j] >= 0 and u_owner[i, j] != q:
+                continue
+            _cover(cover, _slot(box, q, 0, i, j), u_owner, i, j, ox + (i - 0.5) * dx, oy + (j + 0.5) * dx, 1.0, 0.0,
+                   solid[i, j] != 0, solid[i - 1, j] != 0, dx, q, cos, sin, kind, radius, a, b, vertices,
+                   vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx,
+                   gny, moving, body_current)
     for i in range(i0, i1):
         for j in range(max(j0, 1), min(j1 + 1, ny)):
-            if not ((v_closed[i, j] and v_owner[i, j] < 0) or (solid[i, j - 1] and solid[i, j])
-                    or (v_owner[i, j] >= 0 and v_owner[i, j] != q)):
-                _cover(v_lo, v_hi, v_any, v_lo_at, v_hi_at, v_owner, i, j, ox + (i + 0.5) * dx, oy + (j - 0.5) * dx,
-                       0.0, 1.0, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
-                       body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current)
+            if (v_closed[i, j] and v_owner[i, j] < 0) or (solid[i, j - 1] and solid[i, j]):
+                continue
+            if v_owner[i, j] >= 0 and v_owner[i, j] != q:
+                continue
+            _cover(cover, _slot(box, q, 1, i, j), v_owner, i, j, ox + (i + 0.5) * dx, oy + (j - 0.5) * dx, 0.0, 1.0,
+                   solid[i, j] != 0, solid[i, j - 1] != 0, dx, q, cos, sin, kind, radius, a, b, vertices,
+                   vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx,
+                   gny, moving, body_current)
+
+
+COVER = 7  # numbers a face near a body gets in the cover buffer: lines from below, from above, any; where and
+# across (in cells) the lines from below reach the body; the same from above
+
+
+@nb.njit(cache=True, inline="always")
+def _slot(box, q, axis, i, j):
+    """Where u (``axis`` 0) or v (1) face (i, j) starts in the cover buffer of body ``q``'s box."""
+    i0 = box[q, 0]
+    j0 = box[q, 1]
+    rows = box[q, 3] + axis  # a column of v faces has one more than its cells
+    return box[q, 4 + axis] + ((i - i0) * rows + (j - j0)) * COVER
 
 
 @nb.njit(cache=True, _nrt=False)
-def _cover(lo_count, hi_count, any_count, lo_at, hi_at, owner, i, j, sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a,
-           b, vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell,
-           gnx, gny, moving, body_current):
-    """:func:`cover_faces` for face (i, j), whose lines run along (ax, ay) from the lower cell's
-    centre (sx, sy): nothing when its centre lies farther from the body than any line across it."""
+def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, sin, kind, radius, a, b, vertices,
+           vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny,
+           moving, body_current):
+    """:func:`cover_faces` for face (i, j) (its numbers from ``cover[at]``), whose lines run along
+    the axis (ax, ay) from the lower cell's centre (sx, sy); ``ext_lo``: the upper cell's centre is
+    inside, so the lines from below run on to its far side (``ext_hi`` the same from above).
+    Nothing when the face's centre lies farther from the body than any line reaches."""
+    reach = 1.3 * dx if (ext_lo or ext_hi) else 0.75 * dx
     if _body_distance(sx + 0.5 * ax * dx, sy + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
-                      vertex_count, outer, body, moving, body_current) > 0.75 * dx:
+                      vertex_count, outer, body, moving, body_current) > reach:
         return
-    lo, hi, hit, lo_sum, hi_sum = _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
-                                         vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
-                                         inv_cell, gnx, gny, moving, body_current)
-    lo_count[i, j] = lo
-    hi_count[i, j] = hi
-    any_count[i, j] = hit
-    lo_at[i, j] = lo_sum / lo if lo > 0 else 0.5
-    hi_at[i, j] = hi_sum / hi if hi > 0 else 0.5
-    if hit > 0 and owner[i, j] < 0:
-        owner[i, j] = q
-
-
-@nb.njit(cache=True, _nrt=False)
-def _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
-           cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
-    """The ``SAMPLES`` lines of length ``dx`` along the axis (ax, ay) from the lower cell's centre
-    (sx, sy), shifted across it by their offset: how many reach body ``q`` from the start, from
-    the end, and at all (a line with both ends outside meets it only if the swept query says so),
-    and the sums of the shares of the way from the start and from the end at which they reach its
-    surface (between an end outside and one inside, where the signed distance is 0 along the line:
-    exact for a flat surface)."""
     lo = 0
     hi = 0
     hit = 0
-    lo_at = 0.0
-    hi_at = 0.0
+    lo_t = 0.0
+    hi_t = 0.0
+    lo_off = 0.0
+    hi_off = 0.0
     for s in range(SAMPLES):
-        shift = ((s + 0.5) / SAMPLES - 0.5) * dx
-        px = sx + ay * shift  # across an axis: (ay, ax)
-        py = sy + ax * shift
+        off = (s + 0.5) / SAMPLES - 0.5  # across the face, in cells
+        px = sx + ay * off * dx  # across an axis: (ay, ax)
+        py = sy + ax * off * dx
         ex = px + ax * dx
         ey = py + ay * dx
         d0 = _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
@@ -207,13 +211,33 @@ def _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex
         inside1 = d1 < INSIDE
         if inside0 or inside1:
             hit += 1
-            if not inside0:
+        if not inside0:  # from below
+            t = -1.0
+            if inside1:
+                t = d0 / (d0 - d1)
+            elif ext_lo:
+                d2 = _body_distance(ex + 0.5 * ax * dx, ey + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices,
+                                    vertex_start, vertex_count, outer, body, moving, body_current)
+                if d2 < INSIDE:
+                    t = 1.0 + 0.5 * d1 / (d1 - d2)
+            if t >= 0.0:
                 lo += 1
-                lo_at += d0 / (d0 - d1)
-            if not inside1:
+                lo_t += t
+                lo_off += off
+        if not inside1:  # from above
+            t = -1.0
+            if inside0:
+                t = d1 / (d1 - d0)
+            elif ext_hi:
+                d2 = _body_distance(px - 0.5 * ax * dx, py - 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices,
+                                    vertex_start, vertex_count, outer, body, moving, body_current)
+                if d2 < INSIDE:
+                    t = 1.0 + 0.5 * d0 / (d0 - d2)
+            if t >= 0.0:
                 hi += 1
-                hi_at += d1 / (d1 - d0)
-        elif d0 + d1 < dx:  # both ends outside: a thin part or a corner may still cross the line
+                hi_t += t
+                hi_off += off
+        if not inside0 and not inside1 and d0 + d1 < dx:  # a thin part or a corner may cross the line
             t, _, _, _, _, k = earliest_hit(px, py, ex, ey, False, 0.0, kind, radius, a, b, vertices, vertex_start,
                                             vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
                                             inv_cell, gnx, gny, moving, body_current, body_current)
@@ -221,9 +245,19 @@ def _lines(sx, sy, ax, ay, dx, q, cos, sin, kind, radius, a, b, vertices, vertex
                 hit += 1
                 lo += 1
                 hi += 1
-                lo_at += t
-                hi_at += 1.0 - t
-    return lo, hi, hit, lo_at, hi_at
+                lo_t += t
+                hi_t += 1.0 - t
+                lo_off += off
+                hi_off += off
+    cover[at] = lo
+    cover[at + 1] = hi
+    cover[at + 2] = hit
+    cover[at + 3] = lo_t / lo if lo > 0 else 0.5
+    cover[at + 4] = lo_off / lo if lo > 0 else 0.0
+    cover[at + 5] = hi_t / hi if hi > 0 else 0.5
+    cover[at + 6] = hi_off / hi if hi > 0 else 0.0
+    if hit > 0 and owner[i, j] < 0:
+        owner[i, j] = q
 
 
 @nb.njit(cache=True, inline="always")
@@ -473,10 +507,9 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 
 @nb.njit(cache=True, _nrt=False)
-def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo,
-              v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up,
-              group, queue, diag, rhs, pc, airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse,
-              body_previous, body_current):
+def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
+              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc,
+              airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
     """The pressure system over the cells ``fluid`` marks 1 (project's docstring): the cells'
     numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
     the face a body leaves open, 1 where none covers it), diagonal and right-hand side, the body
@@ -513,54 +546,47 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, 
             # body's velocity moves the water and the cell's pressure pushes the body
             # a face to an air cell: the surface lies theta of the way to its centre
             air = 1.0 / _theta(mass, rest_mass, share, i, j)
+            cx = ox + (i + 0.5) * dx
+            cy = oy + (j + 0.5) * dx
             e = 0.0
             open_air = 0.0
-            q = u_owner[i, j]
-            w, c = _parts(u_closed[i, j], q, u_hi[i, j], u_any[i, j])
+            w, pushed, entries = _side(cover, box, u_owner[i, j], 0, i, j, True, u_closed[i, j], k, cx, cy, -1.0, 0.0,
+                                       dx, dt, gx, gy, inv, body_inverse, body_previous, body_current, entry_cell,
+                                       entry_body, entry_w, entry_shift, entries)
+            f_left = w * u[i, j]
             if not u_closed[i, j]:
                 left[k] = index[i - 1, j]
                 e += w if left[k] >= 0 else w * air
                 open_air += 0.0 if left[k] >= 0 else w
-            f_left = _flux(u_closed[i, j], w, c, u[i, j],
-                          body_u(j, oy, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
-            if c > 0.0 and body_inverse[q, 0] > 0.0:
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, -c, 0.0,
-                                 c * oy_of(j, oy, dx, body_current, q), -gx * dt * u_hi_at[i, j])
-            q = u_owner[i + 1, j]
-            w, c = _parts(u_closed[i + 1, j], q, u_lo[i + 1, j], u_any[i + 1, j])
+            w, out, entries = _side(cover, box, u_owner[i + 1, j], 0, i + 1, j, False, u_closed[i + 1, j], k, cx, cy,
+                                    1.0, 0.0, dx, dt, gx, gy, inv, body_inverse, body_previous, body_current,
+                                    entry_cell, entry_body, entry_w, entry_shift, entries)
+            pushed += out
+            f_right = w * u[i + 1, j]
             if not u_closed[i + 1, j]:
                 right[k] = index[i + 1, j]
                 wr[k] = w
                 e += w if right[k] >= 0 else w * air
                 open_air += 0.0 if right[k] >= 0 else w
-            f_right = _flux(u_closed[i + 1, j], w, c, u[i + 1, j],
-                          body_u(j, oy, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
-            if c > 0.0 and body_inverse[q, 0] > 0.0:
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, c, 0.0,
-                                 -c * oy_of(j, oy, dx, body_current, q), gx * dt * u_lo_at[i + 1, j])
-            q = v_owner[i, j]
-            w, c = _parts(v_closed[i, j], q, v_hi[i, j], v_any[i, j])
+            w, out, entries = _side(cover, box, v_owner[i, j], 1, i, j, True, v_closed[i, j], k, cx, cy, 0.0, -1.0,
+                                    dx, dt, gx, gy, inv, body_inverse, body_previous, body_current, entry_cell,
+                                    entry_body, entry_w, entry_shift, entries)
+            pushed += out
+            f_down = w * v[i, j]
             if not v_closed[i, j]:
                 down[k] = index[i, j - 1]
                 e += w if down[k] >= 0 else w * air
                 open_air += 0.0 if down[k] >= 0 else w
-            f_down = _flux(v_closed[i, j], w, c, v[i, j],
-                          body_v(i, ox, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
-            if c > 0.0 and body_inverse[q, 0] > 0.0:
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, -c,
-                                 -c * ox_of(i, ox, dx, body_current, q), -gy * dt * v_hi_at[i, j])
-            q = v_owner[i, j + 1]
-            w, c = _parts(v_closed[i, j + 1], q, v_lo[i, j + 1], v_any[i, j + 1])
+            w, out, entries = _side(cover, box, v_owner[i, j + 1], 1, i, j + 1, False, v_closed[i, j + 1], k, cx, cy,
+                                    0.0, 1.0, dx, dt, gx, gy, inv, body_inverse, body_previous, body_current,
+                                    entry_cell, entry_body, entry_w, entry_shift, entries)
+            pushed += out
+            f_up = w * v[i, j + 1]
             if not v_closed[i, j + 1]:
                 up[k] = index[i, j + 1]
                 wu[k] = w
                 e += w if up[k] >= 0 else w * air
                 open_air += 0.0 if up[k] >= 0 else w
-            f_up = _flux(v_closed[i, j + 1], w, c, v[i, j + 1],
-                          body_v(i, ox, dx, inv, body_previous, body_current, q) if c > 0.0 else 0.0)
-            if c > 0.0 and body_inverse[q, 0] > 0.0:
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, c,
-                                 c * ox_of(i, ox, dx, body_current, q), gy * dt * v_lo_at[i, j + 1])
             airy[k] = open_air
             diag[k] = e
             excess = mass[i, j] / (rest_mass * share[i, j]) - 1.0
@@ -573,7 +599,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, 
                      and _filled(i, j - 1, nx, ny, cell, solid) and _filled(i, j + 1, nx, ny, cell, solid))
             lowest = -0.5 if inner else 0.0
             source = correction * min(max(excess, lowest), 1.0) * dx / dt
-            rhs[k] = source - (f_right - f_left + f_up - f_down)
+            rhs[k] = source - (f_right - f_left + f_up - f_down) - pushed
     # a cell no open face leads out of (water shut in between a body and a wall, or in a pocket
     # of a body) takes no part: its water cannot move but with the body, and as an unknown it
     # could only hold the body to the water's volume there (its particles move with the faces
@@ -659,10 +685,10 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rh
 
 
 @nb.njit(cache=True, _nrt=False)
-def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo, v_hi,
-            v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, solid, cell, mass, rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure,
-            index, ci, cj, left, right, down, up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body,
-            entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale, result):
+def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
+            rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure, index, ci, cj, left,
+            right, down, up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w,
+            entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
     ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
     faces without flow through them; then subtract its gradient from the open faces next to water.
@@ -699,10 +725,9 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_
     entries = 0
     for attempt in range(separation + 1):
         m, entries, excess_worst, excess_total = _assemble(
-            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, u_lo, u_hi, u_any, v, v_closed, v_owner, v_lo, v_hi,
-            v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at, solid, cell, mass, rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group,
-            queue, diag, rhs, pc, az, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse,
-            body_previous, body_current)
+            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
+            rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, az,
+            entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
         if attempt == 0:  # the density figures count every water cell
             water = m
             worst = excess_worst
@@ -808,20 +833,37 @@ def _entry(entry_cell, entry_body, entry_w, entry_shift, n, k, q, wx, wy, arm, s
 
 
 @nb.njit(cache=True, inline="always")
-def _parts(closed, q, side, hit):
-    """A face's share open to the water and the share body ``q`` covers on this cell's side."""
+def _side(cover, box, q, axis, fi, fj, upper, closed, k, cx, cy, nx_, ny_, dx, dt, gx, gy, inv, body_inverse,
+          body_previous, body_current, entry_cell, entry_body, entry_w, entry_shift, entries):
+    """Water cell ``k`` (centre (cx, cy)) at its face (fi, fj) of ``axis`` (0: u, 1: v), whose
+    outward normal is (nx_, ny_); ``upper``: the cell is the face's upper one, ``q`` the face's
+    owner. Returns the share of the face open to the water, the water the owner moves out of the
+    cell through its part of the face (its velocity over the substep), and the count of entries,
+    one more for a dynamic owner: its push and turn per unit of the cell's pressure, at the points
+    where the lines across the face reach the body, and the weight of the water between the cell's
+    centre and those points (``entry_shift``)."""
     if q < 0:
-        return (0.0 if closed else 1.0), 0.0
-    return (0.0 if closed else 1.0 - hit / SAMPLES), side / SAMPLES
-
-
-@nb.njit(cache=True, inline="always")
-def _flux(closed, w, c, value, body_value):
-    """The flow through a face: its open part at the field's ``value``, the covered part at the
-    body's (a closed face's field is its owner's velocity, or 0 for a static collider's)."""
-    if closed:
-        return c * value
-    return w * value + c * body_value
+        return (0.0 if closed else 1.0), 0.0, entries
+    at = _slot(box, q, axis, fi, fj)
+    w = 0.0 if closed else 1.0 - cover[at + 2] / SAMPLES
+    side = at + 3 + (2 if upper else 0)
+    c = cover[at + (1 if upper else 0)] / SAMPLES
+    if c <= 0.0:
+        return w, 0.0, entries
+    t = cover[side] * dx  # from the centre along the normal
+    across = cover[side + 1] * dx  # and across the face: (ny_, nx_) up to sign, the axis across
+    tx = abs(ny_)
+    ty = abs(nx_)
+    rx = cx + nx_ * t + tx * across - body_current[q, 0]
+    ry = cy + ny_ * t + ty * across - body_current[q, 1]
+    arm = ny_ * rx - nx_ * ry
+    moved = c * (nx_ * _moved(body_previous, body_current, q, 0, inv) + ny_ * _moved(body_previous, body_current, q, 1,
+                                                                                      inv)
+                 + arm * _moved(body_previous, body_current, q, 2, inv))
+    if body_inverse[q, 0] > 0.0:
+        shift = ((gx * nx_ + gy * ny_) * t + (gx * tx + gy * ty) * across) * dt / dx
+        entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, c * nx_, c * ny_, c * arm, shift)
+    return w, moved, entries
 
 
 @nb.njit(cache=True, inline="always")
@@ -1070,8 +1112,8 @@ class FlipSolver:
         self.bodies_closed = False  # whether the arrays above hold faces that bodies closed
         # how much of each face the bodies cover (cover_faces: lines of SAMPLES from the lower cell,
         # the upper and either), none where no body is
-        self.cover = (tuple(np.zeros(shape, np.uint8) for shape in [(nx + 1, ny)] * 3 + [(nx, ny + 1)] * 3)
-                      + tuple(np.zeros(shape, np.float32) for shape in [(nx + 1, ny)] * 2 + [(nx, ny + 1)] * 2))
+        self.cover = np.zeros(0, np.float32)  # the faces near each body (cover_faces), box by box
+        self.box = np.zeros((1, 6), np.int64)  # per body: its box's first column and row, size, cover offsets
         self.u = np.zeros((nx + 1, ny))
         self.u_old = np.zeros_like(self.u)
         self.uw = self.u_old  # the transfer's weights, until the field before the solve is kept there
@@ -1124,28 +1166,36 @@ class FlipSolver:
         self.u_owner[:] = self.u_owner_static
         self.v_closed[:] = self.v_closed_static
         self.v_owner[:] = self.v_owner_static
-        for counts in self.cover:
-            counts[:] = 0
         if c.moving.shape[0] == 0:
             return
         dx = self.kernel_radius
         ox, oy = self.origin
-        boxes = []
+        if self.box.shape[0] != body_current.shape[0]:
+            self.box = np.zeros((body_current.shape[0], 6), np.int64)
+        self.box[:] = 0
+        size = 0
+        bodies = []
         for q in np.unique(c.body[c.moving]):
             x, y, _, reach = body_current[q]
-            i0 = int(math.floor((x - reach - ox) / dx)) - 1
-            i1 = int(math.floor((x + reach - ox) / dx)) + 2
-            j0 = int(math.floor((y - reach - oy) / dx)) - 1
-            j1 = int(math.floor((y + reach - oy) / dx)) + 2
-            if i1 <= 0 or j1 <= 0 or i0 >= self.nx or j0 >= self.ny:
+            i0 = max(int(math.floor((x - reach - ox) / dx)) - 1, 0)
+            i1 = min(int(math.floor((x + reach - ox) / dx)) + 2, self.nx)
+            j0 = max(int(math.floor((y - reach - oy) / dx)) - 1, 0)
+            j1 = min(int(math.floor((y + reach - oy) / dx)) + 2, self.ny)
+            if i1 <= i0 or j1 <= j0:
                 continue
-            boxes.append((q, i0, i1, j0, j1))
+            bodies.append(q)
+            width, height = i1 - i0, j1 - j0
+            self.box[q] = (i0, j0, width, height, size, size + (width + 1) * height * COVER)
+            size += ((width + 1) * height + width * (height + 1)) * COVER
             classify(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.owner, self.u_closed,
                      self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), self.no_static, c.cell_shapes,
                      c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
-        for q, i0, i1, j0, j1 in boxes:  # once every body's cells are marked
-            cover_faces(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.u_closed, self.u_owner,
-                        self.v_closed, self.v_owner, *self.cover, q, *self._shapes(c), self.no_static, c.cell_shapes,
+        if len(self.cover) < size:
+            self.cover = np.zeros(size + size // 4, np.float32)
+        self.cover[:size] = 0.0
+        for q in bodies:  # once every body's cells are marked
+            cover_faces(q, ox, oy, dx, self.nx, self.ny, self.solid, self.u_closed, self.u_owner, self.v_closed,
+                        self.v_owner, self.cover, self.box, *self._shapes(c), self.no_static, c.cell_shapes,
                         c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
         owned = 2 * (int(np.count_nonzero(self.u_owner >= 0)) + int(np.count_nonzero(self.v_owner >= 0)))
         if len(self.entries[0]) < owned:
@@ -1182,11 +1232,8 @@ class FlipSolver:
             body_inverse = self.no_bodies[:, :3]
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
-        u_lo, u_hi, u_any, v_lo, v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at = self.cover
-        project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, u_lo,
-                u_hi, u_any, self.v, self.v_closed, self.v_owner, v_lo, v_hi, v_any, u_lo_at, u_hi_at, v_lo_at, v_hi_at,
-                self.solid, self.cell, self.mass,
-                self.rest_mass, self.share, self.correction, self.tolerance, self.iterations, self.separation,
+        project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
+                self.v_closed, self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance, self.iterations, self.separation,
                 self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights, body_inverse,
                 body_previous, body_current, self.body_sum, density * dx * dx, self.result)
         self.last_iterations = int(self.result[0])
