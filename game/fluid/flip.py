@@ -42,10 +42,11 @@ import math
 import numba as nb
 import numpy as np
 
-from game.physics.sweep import deepest_overlap, earliest_hit
+from game.physics.sweep import deepest_overlap, earliest_hit, signed_distance
 from game.threads import split
 
 CLOSED = 1  # a face's mark in the closed arrays (0: open)
+SAMPLES = 4  # lines across a face that measure how much of it a body covers (cover_faces)
 DIVERGED = 1e6  # a relative residual the solve gives up at: its pressure is dropped for the substep
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside (the
 # overlap query skips a polygon whose box is not nearer than its threshold: 0 would skip them all)
@@ -116,6 +117,167 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
             if k >= 0:
                 v_closed[i, j] = CLOSED
                 v_owner[i, j] = body[k]
+
+
+@nb.njit(cache=True, _nrt=False)
+def cover_faces(q, ox, oy, dx, nx, ny, solid, u_closed, u_owner, v_closed, v_owner, cover, box, kind, radius, a, b,
+                vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
+                inv_cell, gnx, gny, moving, body_current):
+    """How much of each face in body ``q``'s box (``box[q]``: its first column and row, its
+    columns and rows, and where its faces start in ``cover``) the body covers, in ``SAMPLES``
+    lines parallel to the line between the face's two cell centres, spread across the face. Each
+    face gets ``COVER`` numbers (:func:`_slot`): how many lines reach the body from the lower
+    cell's centre (that cell's water presses on the body there), how many from the upper's, how
+    many meet it at all, and for each of the two sides the mean share of a cell from the centre
+    to where the lines reach the body's surface and the mean offset of those lines across the
+    face, in cells (where the cell's pressure acts on the body).
+
+    Whether a face is closed stays :func:`classify`'s (its middle line); from a water cell beside
+    a cell whose centre is inside the body, the lines run on through that cell (its water is not
+    in the solve). The counts weigh the pressure the body gets and the water it moves through the
+    face by the part it covers, and an open face's flow by the part it leaves. An open face
+    covered in part gets ``q`` as its owner; one a static collider closes is left alone."""
+    i0 = box[q, 0]
+    j0 = box[q, 1]
+    i1 = i0 + box[q, 2]
+    j1 = j0 + box[q, 3]
+    cos = math.cos(body_current[q, 2])
+    sin = math.sin(body_current[q, 2])
+    for i in range(max(i0, 1), min(i1 + 1, nx)):
+        for j in range(j0, j1):
+            if (u_closed[i, j] and u_owner[i, j] < 0) or (solid[i - 1, j] and solid[i, j]):
+                continue
+            if u_owner[i, j] >= 0 and u_owner[i, j] != q:
+                continue
+            _cover(cover, _slot(box, q, 0, i, j), u_owner, i, j, ox + (i - 0.5) * dx, oy + (j + 0.5) * dx, 1.0, 0.0,
+                   solid[i, j] != 0, solid[i - 1, j] != 0, dx, q, cos, sin, kind, radius, a, b, vertices,
+                   vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx,
+                   gny, moving, body_current)
+    for i in range(i0, i1):
+        for j in range(max(j0, 1), min(j1 + 1, ny)):
+            if (v_closed[i, j] and v_owner[i, j] < 0) or (solid[i, j - 1] and solid[i, j]):
+                continue
+            if v_owner[i, j] >= 0 and v_owner[i, j] != q:
+                continue
+            _cover(cover, _slot(box, q, 1, i, j), v_owner, i, j, ox + (i + 0.5) * dx, oy + (j - 0.5) * dx, 0.0, 1.0,
+                   solid[i, j] != 0, solid[i, j - 1] != 0, dx, q, cos, sin, kind, radius, a, b, vertices,
+                   vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx,
+                   gny, moving, body_current)
+
+
+COVER = 7  # numbers a face near a body gets in the cover buffer: lines from below, from above, any; where and
+# across (in cells) the lines from below reach the body; the same from above
+
+
+@nb.njit(cache=True, inline="always")
+def _slot(box, q, axis, i, j):
+    """Where u (``axis`` 0) or v (1) face (i, j) starts in the cover buffer of body ``q``'s box."""
+    i0 = box[q, 0]
+    j0 = box[q, 1]
+    rows = box[q, 3] + axis  # a column of v faces has one more than its cells
+    return box[q, 4 + axis] + ((i - i0) * rows + (j - j0)) * COVER
+
+
+@nb.njit(cache=True, _nrt=False)
+def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, sin, kind, radius, a, b, vertices,
+           vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny,
+           moving, body_current):
+    """:func:`cover_faces` for face (i, j) (its numbers from ``cover[at]``), whose lines run along
+    the axis (ax, ay) from the lower cell's centre (sx, sy); ``ext_lo``: the upper cell's centre is
+    inside, so the lines from below run on to its far side (``ext_hi`` the same from above).
+    Nothing when the face's centre lies farther from the body than any line reaches."""
+    reach = 1.3 * dx if (ext_lo or ext_hi) else 0.75 * dx
+    if _body_distance(sx + 0.5 * ax * dx, sy + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
+                      vertex_count, outer, body, moving, body_current) > reach:
+        return
+    lo = 0
+    hi = 0
+    hit = 0
+    lo_t = 0.0
+    hi_t = 0.0
+    lo_off = 0.0
+    hi_off = 0.0
+    for s in range(SAMPLES):
+        off = (s + 0.5) / SAMPLES - 0.5  # across the face, in cells
+        px = sx + ay * off * dx  # across an axis: (ay, ax)
+        py = sy + ax * off * dx
+        ex = px + ax * dx
+        ey = py + ay * dx
+        d0 = _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                            moving, body_current)
+        d1 = _body_distance(ex, ey, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                            moving, body_current)
+        inside0 = d0 < INSIDE
+        inside1 = d1 < INSIDE
+        if inside0 or inside1:
+            hit += 1
+        if not inside0:  # from below
+            t = -1.0
+            if inside1:
+                t = d0 / (d0 - d1)
+            elif ext_lo:
+                d2 = _body_distance(ex + 0.5 * ax * dx, ey + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices,
+                                    vertex_start, vertex_count, outer, body, moving, body_current)
+                if d2 < INSIDE:
+                    t = 1.0 + 0.5 * d1 / (d1 - d2)
+            if t >= 0.0:
+                lo += 1
+                lo_t += t
+                lo_off += off
+        if not inside1:  # from above
+            t = -1.0
+            if inside0:
+                t = d1 / (d1 - d0)
+            elif ext_hi:
+                d2 = _body_distance(px - 0.5 * ax * dx, py - 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices,
+                                    vertex_start, vertex_count, outer, body, moving, body_current)
+                if d2 < INSIDE:
+                    t = 1.0 + 0.5 * d0 / (d0 - d2)
+            if t >= 0.0:
+                hi += 1
+                hi_t += t
+                hi_off += off
+        if not inside0 and not inside1 and d0 + d1 < dx:  # a thin part or a corner may cross the line
+            t, _, _, _, _, k = earliest_hit(px, py, ex, ey, False, 0.0, kind, radius, a, b, vertices, vertex_start,
+                                            vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
+                                            inv_cell, gnx, gny, moving, body_current, body_current)
+            if k >= 0 and body[k] == q:
+                hit += 1
+                lo += 1
+                hi += 1
+                lo_t += t
+                hi_t += 1.0 - t
+                lo_off += off
+                hi_off += off
+    cover[at] = lo
+    cover[at + 1] = hi
+    cover[at + 2] = hit
+    cover[at + 3] = lo_t / lo if lo > 0 else 0.5
+    cover[at + 4] = lo_off / lo if lo > 0 else 0.0
+    cover[at + 5] = hi_t / hi if hi > 0 else 0.5
+    cover[at + 6] = hi_off / hi if hi > 0 else 0.0
+    if hit > 0 and owner[i, j] < 0:
+        owner[i, j] = q
+
+
+@nb.njit(cache=True, inline="always")
+def _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, moving,
+                   body_current):
+    """Signed distance from p (world) to body ``q``'s nearest moving shape (below 0: inside);
+    ``cos``, ``sin`` of its angle."""
+    best = np.inf
+    rx = px - body_current[q, 0]
+    ry = py - body_current[q, 1]
+    lx = cos * rx + sin * ry
+    ly = -sin * rx + cos * ry
+    for m in range(moving.shape[0]):
+        k = moving[m]
+        if body[k] != q:
+            continue
+        d, _, _ = signed_distance(k, lx, ly, kind, radius, a, b, vertices, vertex_start, vertex_count, outer)
+        if d < best:
+            best = d
+    return best
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -236,16 +398,26 @@ def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_
         for j in range(ny):
             if u_closed[i, j]:
                 q = u_owner[i, j]
-                u[i, j] = 0.0 if q < 0 else (_moved(body_previous, body_current, q, 0, inv)
-                                              - _moved(body_previous, body_current, q, 2, inv)
-                                              * oy_of(j, oy, dx, body_current, q))
+                u[i, j] = 0.0 if q < 0 else body_u(j, oy, dx, inv, body_previous, body_current, q)
     for i in range(nx):
         for j in range(ny + 1):
             if v_closed[i, j]:
                 q = v_owner[i, j]
-                v[i, j] = 0.0 if q < 0 else (_moved(body_previous, body_current, q, 1, inv)
-                                              + _moved(body_previous, body_current, q, 2, inv)
-                                              * ox_of(i, ox, dx, body_current, q))
+                v[i, j] = 0.0 if q < 0 else body_v(i, ox, dx, inv, body_previous, body_current, q)
+
+
+@nb.njit(cache=True, inline="always")
+def body_u(j, oy, dx, inv, body_previous, body_current, q):
+    """Body ``q``'s horizontal velocity over the substep (1 / ``inv`` long) at row ``j``'s u faces."""
+    return (_moved(body_previous, body_current, q, 0, inv)
+            - _moved(body_previous, body_current, q, 2, inv) * oy_of(j, oy, dx, body_current, q))
+
+
+@nb.njit(cache=True, inline="always")
+def body_v(i, ox, dx, inv, body_previous, body_current, q):
+    """The same upward, at column ``i``'s v faces."""
+    return (_moved(body_previous, body_current, q, 1, inv)
+            + _moved(body_previous, body_current, q, 2, inv) * ox_of(i, ox, dx, body_current, q))
 
 
 @nb.njit(cache=True, inline="always")
@@ -335,12 +507,15 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 
 @nb.njit(cache=True, _nrt=False)
-def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-              share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, entry_cell,
-              entry_body, entry_w, entry_shift, body_inverse, body_current):
+def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
+              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc,
+              airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
     """The pressure system over the cells ``fluid`` marks 1 (project's docstring): the cells'
-    numbering, neighbours, diagonal and right-hand side, the body entries and the MIC(0) factor.
-    Returns the cells, the entries, and the cells' largest and summed excess of particles."""
+    numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
+    the face a body leaves open, 1 where none covers it), diagonal and right-hand side, the body
+    entries and the MIC(0) factor. ``airy`` gets each cell's open faces to the air. Returns the
+    cells, the entries, and the cells' largest and summed excess of particles."""
+    inv = 1.0 / dt
     m = 0
     for i in range(nx):
         for j in range(ny):
@@ -362,39 +537,57 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
             right[k] = -1
             down[k] = -1
             up[k] = -1
-            e = 0.0
-            # each face: open (a neighbour or air), or closed by a dynamic body (an entry: the
-            # cell's outward normal s and the face's velocity per body velocity, w = s J)
+            wr[k] = 1.0
+            wu[k] = 1.0
+            # each face: open (to a neighbour or the air), or closed; a body may cover part of an
+            # open face and need not cover all of a closed one (cover_faces): the water flows through
+            # the part left open, and where the body covers the face (an entry: the cell's outward
+            # normal s and the face's velocity per body velocity, w = s J, times the part) the
+            # body's velocity moves the water and the cell's pressure pushes the body
             # a face to an air cell: the surface lies theta of the way to its centre
             air = 1.0 / _theta(mass, rest_mass, share, i, j)
+            cx = ox + (i + 0.5) * dx
+            cy = oy + (j + 0.5) * dx
+            e = 0.0
+            open_air = 0.0
+            w, pushed, entries = _side(cover, box, u_owner[i, j], 0, i, j, True, u_closed[i, j], k, cx, cy, -1.0, 0.0,
+                                       dx, dt, gx, gy, inv, body_inverse, body_previous, body_current, entry_cell,
+                                       entry_body, entry_w, entry_shift, entries)
+            f_left = w * u[i, j]
             if not u_closed[i, j]:
-                e += 1.0 if index[i - 1, j] >= 0 else air
                 left[k] = index[i - 1, j]
-            elif u_owner[i, j] >= 0 and body_inverse[u_owner[i, j], 0] > 0.0:
-                q = u_owner[i, j]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, -1.0, 0.0,
-                                 oy_of(j, oy, dx, body_current, q), -0.5 * gx * dt)
+                e += w if left[k] >= 0 else w * air
+                open_air += 0.0 if left[k] >= 0 else w
+            w, out, entries = _side(cover, box, u_owner[i + 1, j], 0, i + 1, j, False, u_closed[i + 1, j], k, cx, cy,
+                                    1.0, 0.0, dx, dt, gx, gy, inv, body_inverse, body_previous, body_current,
+                                    entry_cell, entry_body, entry_w, entry_shift, entries)
+            pushed += out
+            f_right = w * u[i + 1, j]
             if not u_closed[i + 1, j]:
-                e += 1.0 if index[i + 1, j] >= 0 else air
                 right[k] = index[i + 1, j]
-            elif u_owner[i + 1, j] >= 0 and body_inverse[u_owner[i + 1, j], 0] > 0.0:
-                q = u_owner[i + 1, j]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 1.0, 0.0,
-                                 -oy_of(j, oy, dx, body_current, q), 0.5 * gx * dt)
+                wr[k] = w
+                e += w if right[k] >= 0 else w * air
+                open_air += 0.0 if right[k] >= 0 else w
+            w, out, entries = _side(cover, box, v_owner[i, j], 1, i, j, True, v_closed[i, j], k, cx, cy, 0.0, -1.0,
+                                    dx, dt, gx, gy, inv, body_inverse, body_previous, body_current, entry_cell,
+                                    entry_body, entry_w, entry_shift, entries)
+            pushed += out
+            f_down = w * v[i, j]
             if not v_closed[i, j]:
-                e += 1.0 if index[i, j - 1] >= 0 else air
                 down[k] = index[i, j - 1]
-            elif v_owner[i, j] >= 0 and body_inverse[v_owner[i, j], 0] > 0.0:
-                q = v_owner[i, j]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, -1.0,
-                                 -ox_of(i, ox, dx, body_current, q), -0.5 * gy * dt)
+                e += w if down[k] >= 0 else w * air
+                open_air += 0.0 if down[k] >= 0 else w
+            w, out, entries = _side(cover, box, v_owner[i, j + 1], 1, i, j + 1, False, v_closed[i, j + 1], k, cx, cy,
+                                    0.0, 1.0, dx, dt, gx, gy, inv, body_inverse, body_previous, body_current,
+                                    entry_cell, entry_body, entry_w, entry_shift, entries)
+            pushed += out
+            f_up = w * v[i, j + 1]
             if not v_closed[i, j + 1]:
-                e += 1.0 if index[i, j + 1] >= 0 else air
                 up[k] = index[i, j + 1]
-            elif v_owner[i, j + 1] >= 0 and body_inverse[v_owner[i, j + 1], 0] > 0.0:
-                q = v_owner[i, j + 1]
-                entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, 0.0, 1.0,
-                                 ox_of(i, ox, dx, body_current, q), 0.5 * gy * dt)
+                wu[k] = w
+                e += w if up[k] >= 0 else w * air
+                open_air += 0.0 if up[k] >= 0 else w
+            airy[k] = open_air
             diag[k] = e
             excess = mass[i, j] / (rest_mass * share[i, j]) - 1.0
             if excess > worst:
@@ -406,7 +599,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
                      and _filled(i, j - 1, nx, ny, cell, solid) and _filled(i, j + 1, nx, ny, cell, solid))
             lowest = -0.5 if inner else 0.0
             source = correction * min(max(excess, lowest), 1.0) * dx / dt
-            rhs[k] = source - (u[i + 1, j] - u[i, j] + v[i, j + 1] - v[i, j])
+            rhs[k] = source - (f_right - f_left + f_up - f_down) - pushed
     # a cell no open face leads out of (water shut in between a body and a wall, or in a pocket
     # of a body) takes no part: its water cannot move but with the body, and as an unknown it
     # could only hold the body to the water's volume there (its particles move with the faces
@@ -421,7 +614,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
                 entry_w[kept, c] = entry_w[e, c]
             kept += 1
     entries = kept
-    _ground_sealed(m, left, right, down, up, diag, group, queue)
+    _ground_sealed(m, left, right, down, up, diag, airy, group, queue)
     tau = 0.97
     for k in range(m):
         e = diag[k]
@@ -430,10 +623,10 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
             continue
         left_k = left[k]
         if left_k >= 0:
-            e -= pc[left_k] * pc[left_k] * (1.0 + tau * (1.0 if up[left_k] >= 0 else 0.0))
+            e -= pc[left_k] * pc[left_k] * wr[left_k] * (wr[left_k] + tau * (wu[left_k] if up[left_k] >= 0 else 0.0))
         down_k = down[k]
         if down_k >= 0:
-            e -= pc[down_k] * pc[down_k] * (1.0 + tau * (1.0 if right[down_k] >= 0 else 0.0))
+            e -= pc[down_k] * pc[down_k] * wu[down_k] * (wu[down_k] + tau * (wr[down_k] if right[down_k] >= 0 else 0.0))
         if e < 0.25 * diag[k]:
             e = diag[k]
         pc[k] = 1.0 / math.sqrt(e)
@@ -441,8 +634,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
 
 
 @nb.njit(cache=True, _nrt=False)
-def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, res, z, d, pc, az, entries, entry_cell,
-           entry_body, entry_w, body_inverse, body_sum, scale, warm):
+def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
     """Conjugate gradients with the MIC(0) factor ``pc``, from x = 0 or (``warm``) from the x given,
     to a largest residual of ``tolerance`` times the right-hand side's; returns the iterations and
     that ratio reached (a diverged solve leaves x = 0)."""
@@ -452,7 +644,7 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
             x[k] = 0.0
         r0 = max(r0, abs(rhs[k]) if diag[k] > 0.0 else 0.0)
     if warm:
-        _multiply(m, x, az, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w, body_inverse,
+        _multiply(m, x, az, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w, body_inverse,
                   body_sum, scale)
     for k in range(m):
         res[k] = (rhs[k] - (az[k] if warm else 0.0)) if diag[k] > 0.0 else 0.0
@@ -462,12 +654,12 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
         start = max(start, abs(res[k]))
     relative = start / r0 if r0 > 0.0 else 0.0
     if m > 0 and r0 > 0.0 and start > tolerance * r0:
-        sigma = _precondition(m, res, z, pc, left, right, down, up)
+        sigma = _precondition(m, res, z, pc, left, right, down, up, wr, wu)
         for k in range(m):
             d[k] = z[k]
         while iterations < max_iterations:
             iterations += 1
-            dot = _multiply(m, d, az, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w,
+            dot = _multiply(m, d, az, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w,
                             body_inverse, body_sum, scale)
             if dot <= 0.0:
                 break
@@ -484,7 +676,7 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
                 for k in range(m):
                     x[k] = 0.0
                 break
-            fresh = _precondition(m, res, z, pc, left, right, down, up)
+            fresh = _precondition(m, res, z, pc, left, right, down, up, wr, wu)
             beta = fresh / sigma
             sigma = fresh
             for k in range(m):
@@ -493,10 +685,10 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, re
 
 
 @nb.njit(cache=True, _nrt=False)
-def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-            share, correction, tolerance, max_iterations, separation, fluid, pressure, index, ci, cj, left, right, down,
-            up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w, entry_shift,
-            body_inverse, body_current, body_sum, scale, result):
+def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
+            rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure, index, ci, cj, left,
+            right, down, up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w,
+            entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
     ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
     faces without flow through them; then subtract its gradient from the open faces next to water.
@@ -533,9 +725,9 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     entries = 0
     for attempt in range(separation + 1):
         m, entries, excess_worst, excess_total = _assemble(
-            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, solid, cell, mass, rest_mass,
-            share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, entry_cell,
-            entry_body, entry_w, entry_shift, body_inverse, body_current)
+            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
+            rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, az,
+            entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
         if attempt == 0:  # the density figures count every water cell
             water = m
             worst = excess_worst
@@ -543,8 +735,9 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
         if attempt > 0:  # the last solve's pressure (where it pushed) as the first guess
             for k in range(m):
                 x[k] = pressure[ci[k], cj[k]]
-        spent, relative = _solve(m, tolerance, max_iterations, left, right, down, up, diag, rhs, x, res, z, d, pc, az,
-                                 entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, attempt > 0)
+        spent, relative = _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d,
+                                 pc, az, entries, entry_cell, entry_body, entry_w,
+                                 body_inverse, body_sum, scale, attempt > 0)
         iterations += spent
         solves += 1
         if attempt == separation:
@@ -640,6 +833,40 @@ def _entry(entry_cell, entry_body, entry_w, entry_shift, n, k, q, wx, wy, arm, s
 
 
 @nb.njit(cache=True, inline="always")
+def _side(cover, box, q, axis, fi, fj, upper, closed, k, cx, cy, nx_, ny_, dx, dt, gx, gy, inv, body_inverse,
+          body_previous, body_current, entry_cell, entry_body, entry_w, entry_shift, entries):
+    """Water cell ``k`` (centre (cx, cy)) at its face (fi, fj) of ``axis`` (0: u, 1: v), whose
+    outward normal is (nx_, ny_); ``upper``: the cell is the face's upper one, ``q`` the face's
+    owner. Returns the share of the face open to the water, the water the owner moves out of the
+    cell through its part of the face (its velocity over the substep), and the count of entries,
+    one more for a dynamic owner: its push and turn per unit of the cell's pressure, at the points
+    where the lines across the face reach the body, and the weight of the water between the cell's
+    centre and those points (``entry_shift``)."""
+    if q < 0:
+        return (0.0 if closed else 1.0), 0.0, entries
+    at = _slot(box, q, axis, fi, fj)
+    w = 0.0 if closed else 1.0 - cover[at + 2] / SAMPLES
+    side = at + 3 + (2 if upper else 0)
+    c = cover[at + (1 if upper else 0)] / SAMPLES
+    if c <= 0.0:
+        return w, 0.0, entries
+    t = cover[side] * dx  # from the centre along the normal
+    across = cover[side + 1] * dx  # and across the face: (ny_, nx_) up to sign, the axis across
+    tx = abs(ny_)
+    ty = abs(nx_)
+    rx = cx + nx_ * t + tx * across - body_current[q, 0]
+    ry = cy + ny_ * t + ty * across - body_current[q, 1]
+    arm = ny_ * rx - nx_ * ry
+    moved = c * (nx_ * _moved(body_previous, body_current, q, 0, inv) + ny_ * _moved(body_previous, body_current, q, 1,
+                                                                                      inv)
+                 + arm * _moved(body_previous, body_current, q, 2, inv))
+    if body_inverse[q, 0] > 0.0:
+        shift = ((gx * nx_ + gy * ny_) * t + (gx * tx + gy * ty) * across) * dt / dx
+        entries = _entry(entry_cell, entry_body, entry_w, entry_shift, entries, k, q, c * nx_, c * ny_, c * arm, shift)
+    return w, moved, entries
+
+
+@nb.njit(cache=True, inline="always")
 def oy_of(j, oy, dx, body_current, q):
     """Height of row ``j``'s cell centres above body ``q``'s centre."""
     return oy + (j + 0.5) * dx - body_current[q, 1]
@@ -652,19 +879,19 @@ def ox_of(i, ox, dx, body_current, q):
 
 
 @nb.njit(cache=True, _nrt=False)
-def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry_body, entry_w, body_inverse,
+def _multiply(m, d, out, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w, body_inverse,
               body_sum, scale):
     """out = (A + W^T M^-1 W scale) d; returns d . out."""
     for k in range(m):
         t = diag[k] * d[k]
         if left[k] >= 0:
-            t -= d[left[k]]
+            t -= wr[left[k]] * d[left[k]]
         if right[k] >= 0:
-            t -= d[right[k]]
+            t -= wr[k] * d[right[k]]
         if down[k] >= 0:
-            t -= d[down[k]]
+            t -= wu[down[k]] * d[down[k]]
         if up[k] >= 0:
-            t -= d[up[k]]
+            t -= wu[k] * d[up[k]]
         out[k] = t
     if entries > 0:
         body_sum[:, :] = 0.0
@@ -687,7 +914,7 @@ def _multiply(m, d, out, diag, left, right, down, up, entries, entry_cell, entry
 
 
 @nb.njit(cache=True, _nrt=False)
-def _ground_sealed(m, left, right, down, up, diag, group, queue):
+def _ground_sealed(m, left, right, down, up, diag, airy, group, queue):
     """Give every group of water cells that no air face bounds (water sealed in static solids, in a
     kinematic body, or between a body and a wall) one air face of its own at its first cell:
     without one its pressure has no reference, the matrix is singular (a body's faces do not
@@ -707,15 +934,12 @@ def _ground_sealed(m, left, right, down, up, diag, group, queue):
         while head < tail:
             k = queue[head]
             head += 1
-            links = 0
             for other in (left[k], right[k], down[k], up[k]):
-                if other >= 0:
-                    links += 1
-                    if group[other] < 0:
-                        group[other] = start
-                        queue[tail] = other
-                        tail += 1
-            if diag[k] > links + 1e-9:
+                if other >= 0 and group[other] < 0:
+                    group[other] = start
+                    queue[tail] = other
+                    tail += 1
+            if airy[k] > 1e-9:
                 grounded = True
         if not grounded:
             diag[start] += 1.0
@@ -752,22 +976,22 @@ def _filled(i, j, nx, ny, cell, solid):
 
 
 @nb.njit(cache=True, _nrt=False)
-def _precondition(m, res, z, pc, left, right, down, up):
+def _precondition(m, res, z, pc, left, right, down, up, wr, wu):
     """z = M^-1 res for the MIC(0) factor ``pc`` (cells in column order: left and down come
-    first); returns z . res."""
+    first; ``wr``, ``wu``: the weights of each cell's links right and up); returns z . res."""
     for k in range(m):
         t = res[k]
         if left[k] >= 0:
-            t += z[left[k]] * pc[left[k]]
+            t += z[left[k]] * pc[left[k]] * wr[left[k]]
         if down[k] >= 0:
-            t += z[down[k]] * pc[down[k]]
+            t += z[down[k]] * pc[down[k]] * wu[down[k]]
         z[k] = t * pc[k]
     for k in range(m - 1, -1, -1):
         t = z[k]
         if right[k] >= 0:
-            t += z[right[k]] * pc[k]
+            t += z[right[k]] * pc[k] * wr[k]
         if up[k] >= 0:
-            t += z[up[k]] * pc[k]
+            t += z[up[k]] * pc[k] * wu[k]
         z[k] = t * pc[k]
     total = 0.0
     for k in range(m):
@@ -886,6 +1110,10 @@ class FlipSolver:
         self.v_closed = self.v_closed_static.copy()
         self.v_owner = self.v_owner_static.copy()
         self.bodies_closed = False  # whether the arrays above hold faces that bodies closed
+        # how much of each face the bodies cover (cover_faces: lines of SAMPLES from the lower cell,
+        # the upper and either), none where no body is
+        self.cover = np.zeros(0, np.float32)  # the faces near each body (cover_faces), box by box
+        self.box = np.zeros((1, 6), np.int64)  # per body: its box's first column and row, size, cover offsets
         self.u = np.zeros((nx + 1, ny))
         self.u_old = np.zeros_like(self.u)
         self.uw = self.u_old  # the transfer's weights, until the field before the solve is kept there
@@ -901,6 +1129,7 @@ class FlipSolver:
         self.index = np.zeros((nx, ny), np.int32)
         self.system = self._system(0)
         self.entries = self._entries(0)
+        self.weights = (np.ones(0), np.ones(0))  # each water cell's links right and up: 1 unless a body covers part
         self.body_sum = np.zeros((1, 3))
 
     @staticmethod
@@ -941,17 +1170,33 @@ class FlipSolver:
             return
         dx = self.kernel_radius
         ox, oy = self.origin
+        if self.box.shape[0] != body_current.shape[0]:
+            self.box = np.zeros((body_current.shape[0], 6), np.int64)
+        self.box[:] = 0
+        size = 0
+        bodies = []
         for q in np.unique(c.body[c.moving]):
             x, y, _, reach = body_current[q]
-            i0 = int(math.floor((x - reach - ox) / dx)) - 1
-            i1 = int(math.floor((x + reach - ox) / dx)) + 2
-            j0 = int(math.floor((y - reach - oy) / dx)) - 1
-            j1 = int(math.floor((y + reach - oy) / dx)) + 2
-            if i1 <= 0 or j1 <= 0 or i0 >= self.nx or j0 >= self.ny:
+            i0 = max(int(math.floor((x - reach - ox) / dx)) - 1, 0)
+            i1 = min(int(math.floor((x + reach - ox) / dx)) + 2, self.nx)
+            j0 = max(int(math.floor((y - reach - oy) / dx)) - 1, 0)
+            j1 = min(int(math.floor((y + reach - oy) / dx)) + 2, self.ny)
+            if i1 <= i0 or j1 <= j0:
                 continue
+            bodies.append(q)
+            width, height = i1 - i0, j1 - j0
+            self.box[q] = (i0, j0, width, height, size, size + (width + 1) * height * COVER)
+            size += ((width + 1) * height + width * (height + 1)) * COVER
             classify(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.owner, self.u_closed,
                      self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), self.no_static, c.cell_shapes,
                      c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
+        if len(self.cover) < size:
+            self.cover = np.zeros(size + size // 4, np.float32)
+        self.cover[:size] = 0.0
+        for q in bodies:  # once every body's cells are marked
+            cover_faces(q, ox, oy, dx, self.nx, self.ny, self.solid, self.u_closed, self.u_owner, self.v_closed,
+                        self.v_owner, self.cover, self.box, *self._shapes(c), self.no_static, c.cell_shapes,
+                        c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
         owned = 2 * (int(np.count_nonzero(self.u_owner >= 0)) + int(np.count_nonzero(self.v_owner >= 0)))
         if len(self.entries[0]) < owned:
             self.entries = self._entries(owned)
@@ -973,6 +1218,7 @@ class FlipSolver:
         wet = int(np.count_nonzero(self.cell))  # at least as many as the water's cells
         if len(self.system[0]) < wet:
             self.system = self._system(wet + wet // 4)
+            self.weights = (np.ones(wet + wet // 4), np.ones(wet + wet // 4))
         if not moving:
             body_previous = body_current = self.no_bodies
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
@@ -987,10 +1233,9 @@ class FlipSolver:
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
         project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
-                self.v_closed, self.v_owner,
-                self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance,
-                self.iterations, self.separation, self.fluid, self.pressure, self.index, *self.system, *self.entries,
-                body_inverse, body_current, self.body_sum, density * dx * dx, self.result)
+                self.v_closed, self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance, self.iterations, self.separation,
+                self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights, body_inverse,
+                body_previous, body_current, self.body_sum, density * dx * dx, self.result)
         self.last_iterations = int(self.result[0])
         self.last_residual = float(self.result[1])
         self.last_solves = int(self.result[4])
