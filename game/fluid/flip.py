@@ -11,9 +11,12 @@ to a few faces; the substep is limited by the cells a particle crosses (``cfl``,
 The level's colliders are faces of the grid: a face is closed when the line between the centres
 of its two cells meets a collider or either centre lies inside one, found with the swept clamp's
 own queries (the static colliders once, the moving bodies every substep, in their boxes). A
-closed face moves with what closes it, so a body pushes the water; the pressure on a body's closed
-faces is what the water gives it (buoyancy, a jet's push), summed into the Simulation's body
-impulses. The particles still move by the swept clamp, so none passes through a wall.
+closed face moves with what closes it, so a body pushes the water; the pressure on a body's faces
+is what the water gives it (buoyancy, a jet's push), summed into the Simulation's body impulses.
+A body's faces are weighed by how much of each it covers (:func:`cover_faces`: lines across the
+face), and its push is taken where those lines reach its surface, so the force and the torque
+follow the body's true outline, not the cells' staircase. The particles still move by the swept
+clamp, so none passes through a wall.
 
 A grid projection keeps the grid's cells from compressing, not the particles: they drift into
 clusters and lose volume over time. Cells holding more particles than at rest get a divergence
@@ -212,27 +215,15 @@ def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, s
         if inside0 or inside1:
             hit += 1
         if not inside0:  # from below
-            t = -1.0
-            if inside1:
-                t = d0 / (d0 - d1)
-            elif ext_lo:
-                d2 = _body_distance(ex + 0.5 * ax * dx, ey + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices,
-                                    vertex_start, vertex_count, outer, body, moving, body_current)
-                if d2 < INSIDE:
-                    t = 1.0 + 0.5 * d1 / (d1 - d2)
+            t = _reach(d0, d1, ext_lo, ex + 0.5 * ax * dx, ey + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b,
+                       vertices, vertex_start, vertex_count, outer, body, moving, body_current)
             if t >= 0.0:
                 lo += 1
                 lo_t += t
                 lo_off += off
         if not inside1:  # from above
-            t = -1.0
-            if inside0:
-                t = d1 / (d1 - d0)
-            elif ext_hi:
-                d2 = _body_distance(px - 0.5 * ax * dx, py - 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices,
-                                    vertex_start, vertex_count, outer, body, moving, body_current)
-                if d2 < INSIDE:
-                    t = 1.0 + 0.5 * d0 / (d0 - d2)
+            t = _reach(d1, d0, ext_hi, px - 0.5 * ax * dx, py - 0.5 * ay * dx, q, cos, sin, kind, radius, a, b,
+                       vertices, vertex_start, vertex_count, outer, body, moving, body_current)
             if t >= 0.0:
                 hi += 1
                 hi_t += t
@@ -258,6 +249,22 @@ def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, s
     cover[at + 6] = hi_off / hi if hi > 0 else 0.0
     if hit > 0 and owner[i, j] < 0:
         owner[i, j] = q
+
+
+@nb.njit(cache=True, inline="always")
+def _reach(near, far, extend, x, y, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
+           body, moving, body_current):
+    """Where a line from an end outside body ``q`` (signed distance ``near``) reaches it, in cells
+    from that end: before the far end (``far``, inside), or with ``extend`` before (x, y), half a
+    cell beyond it (the distance is linear along the line for a flat surface); -1 if neither."""
+    if far < INSIDE:
+        return near / (near - far)
+    if extend:
+        beyond = _body_distance(x, y, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
+                                body, moving, body_current)
+        if beyond < INSIDE:
+            return 1.0 + 0.5 * far / (far - beyond)
+    return -1.0
 
 
 @nb.njit(cache=True, inline="always")
@@ -634,7 +641,8 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
 
 
 @nb.njit(cache=True, _nrt=False)
-def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
+def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries,
+           entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
     """Conjugate gradients with the MIC(0) factor ``pc``, from x = 0 or (``warm``) from the x given,
     to a largest residual of ``tolerance`` times the right-hand side's; returns the iterations and
     that ratio reached (a diverged solve leaves x = 0)."""
@@ -1233,9 +1241,10 @@ class FlipSolver:
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
         project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
-                self.v_closed, self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance, self.iterations, self.separation,
-                self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights, body_inverse,
-                body_previous, body_current, self.body_sum, density * dx * dx, self.result)
+                self.v_closed, self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass,
+                self.share, self.correction, self.tolerance, self.iterations, self.separation, self.fluid,
+                self.pressure, self.index, *self.system, *self.entries, *self.weights, body_inverse, body_previous,
+                body_current, self.body_sum, density * dx * dx, self.result)
         self.last_iterations = int(self.result[0])
         self.last_residual = float(self.result[1])
         self.last_solves = int(self.result[4])
