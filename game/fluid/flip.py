@@ -228,16 +228,22 @@ def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, s
                 hi += 1
                 hi_t += t
                 hi_off += off
-        if not inside0 and not inside1 and d0 + d1 < dx:  # a thin part or a corner may cross the line
+        if not inside0 and not inside1 and d0 + d1 < dx:  # a part between the two ends may cross the line
             t, _, _, _, _, k = earliest_hit(px, py, ex, ey, False, 0.0, kind, radius, a, b, vertices, vertex_start,
                                             vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
                                             inv_cell, gnx, gny, moving, body_current, body_current)
             if k >= 0 and body[k] == q:
+                # and where it leaves, from the other end (a body as wide as most of the line: a
+                # ball between two centres has its top there, not at its bottom)
+                back, _, _, _, _, k = earliest_hit(ex, ey, px, py, False, 0.0, kind, radius, a, b, vertices,
+                                                   vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
+                                                   origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
+                                                   body_current)
                 hit += 1
                 lo += 1
                 hi += 1
                 lo_t += t
-                hi_t += 1.0 - t
+                hi_t += back if k >= 0 and body[k] == q else 1.0 - t
                 lo_off += off
                 hi_off += off
     cover[at] = lo
