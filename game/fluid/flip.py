@@ -704,8 +704,9 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             right, down, up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w,
             entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
-    ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure, closed
-    faces without flow through them; then subtract its gradient from the open faces next to water.
+    ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure (a cell at
+    the free surface less than half full among them), closed faces without flow through them;
+    then subtract its gradient from the open faces next to water.
 
     A dynamic body's closed faces are unknowns of the same solve (the variational coupling of
     rigid bodies): the pressure in the water's cells beside them changes the body's velocity by
@@ -729,6 +730,19 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     for i in range(nx):
         for j in range(ny):
             fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
+    # a cell at the free surface whose fill puts the surface below its centre is air: its centre
+    # lies above the water, and its pressure there is the air's (not beside a body: its fill
+    # does not count the part of the cell the body takes)
+    for i in range(nx):
+        for j in range(ny):
+            if (fluid[i, j] == 1 and mass[i, j] < 0.5 * rest_mass * share[i, j]
+                    and u_owner[i, j] < 0 and u_owner[i + 1, j] < 0 and v_owner[i, j] < 0 and v_owner[i, j + 1] < 0
+                    and _beside_air(i, j, nx, ny, cell, solid)):
+                fluid[i, j] = 3
+    for i in range(nx):
+        for j in range(ny):
+            if fluid[i, j] == 3:
+                fluid[i, j] = 0
     iterations = 0
     relative = 0.0
     solves = 0
@@ -979,6 +993,17 @@ def _surface_share(filled):
     else:
         s = math.sqrt(2.0 * f) - 1.0
     return min(max(s, 0.2), 1.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _beside_air(i, j, nx, ny, cell, solid):
+    """Cell (i, j) has a neighbour inside the grid with no particle and no solid in it."""
+    for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        a = i + di
+        b = j + dj
+        if 0 <= a < nx and 0 <= b < ny and cell[a, b] == 0 and not solid[a, b]:
+            return True
+    return False
 
 
 @nb.njit(cache=True, inline="always")
