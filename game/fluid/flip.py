@@ -45,6 +45,7 @@ import math
 import numba as nb
 import numpy as np
 
+from game.physics.colliders import CIRCLE, POLYGON
 from game.physics.sweep import deepest_overlap, earliest_hit, signed_distance
 from game.threads import split
 
@@ -291,6 +292,48 @@ def _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_sta
         if d < best:
             best = d
     return best
+
+
+@nb.njit(cache=True, _nrt=False)
+def body_box(q, kind, radius, a, b, vertices, vertex_start, vertex_count, body, moving, body_current):
+    """Body ``q``'s box in the world now (its moving shapes', grown by their radii): a plank's is
+    as long and as thin as the plank, where a box of its reach would be as tall as it is long."""
+    cos = math.cos(body_current[q, 2])
+    sin = math.sin(body_current[q, 2])
+    x = body_current[q, 0]
+    y = body_current[q, 1]
+    lo_x = np.inf
+    lo_y = np.inf
+    hi_x = -np.inf
+    hi_y = -np.inf
+    for m in range(moving.shape[0]):
+        k = moving[m]
+        if body[k] != q:
+            continue
+        r = radius[k]
+        if kind[k] == POLYGON:  # its vertices (a and b hold its box)
+            first = vertex_start[k]
+            count = vertex_count[k]
+        else:  # a circle's centre or a segment's two ends
+            first = 0
+            count = 1 if kind[k] == CIRCLE else 2
+        for n in range(count):
+            if kind[k] == POLYGON:
+                px = vertices[first + n, 0]
+                py = vertices[first + n, 1]
+            elif n == 0:
+                px = a[k, 0]
+                py = a[k, 1]
+            else:
+                px = b[k, 0]
+                py = b[k, 1]
+            wx = x + cos * px - sin * py
+            wy = y + sin * px + cos * py
+            lo_x = min(lo_x, wx - r)
+            lo_y = min(lo_y, wy - r)
+            hi_x = max(hi_x, wx + r)
+            hi_y = max(hi_y, wy + r)
+    return lo_x, lo_y, hi_x, hi_y
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -1215,11 +1258,12 @@ class FlipSolver:
         size = 0
         bodies = []
         for q in np.unique(c.body[c.moving]):
-            x, y, _, reach = body_current[q]
-            i0 = max(int(math.floor((x - reach - ox) / dx)) - 1, 0)
-            i1 = min(int(math.floor((x + reach - ox) / dx)) + 2, self.nx)
-            j0 = max(int(math.floor((y - reach - oy) / dx)) - 1, 0)
-            j1 = min(int(math.floor((y + reach - oy) / dx)) + 2, self.ny)
+            lo_x, lo_y, hi_x, hi_y = body_box(q, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
+                                              c.vertex_count, c.body, c.moving, body_current)
+            i0 = max(int(math.floor((lo_x - ox) / dx)) - 1, 0)
+            i1 = min(int(math.floor((hi_x - ox) / dx)) + 2, self.nx)
+            j0 = max(int(math.floor((lo_y - oy) / dx)) - 1, 0)
+            j1 = min(int(math.floor((hi_y - oy) / dx)) + 2, self.ny)
             if i1 <= i0 or j1 <= j0:
                 continue
             bodies.append(q)
