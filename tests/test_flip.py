@@ -39,6 +39,24 @@ def test_a_still_pool_keeps_its_height_and_comes_to_rest():
     assert s["escaped"] == 0 and s["nan"] == 0 and s["particles"] == sim.emitted
 
 
+def test_a_drop_released_beside_a_wall_falls():
+    """Four particles in the air beside a wall: their cells, less than half full at the free
+    surface, are air, and they fall with their own velocity. They hung at their height for good
+    when their faces took the velocity carried out from the wall's closed faces (zero), which
+    undid their fall every substep."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [1.0, 0.8]},
+        "fluid": {"preset": "water", "spacing": 0.02, "solver": "flip"},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [1.0, 0.1]},
+                     {"kind": "block", "min": [0.955, 0.5], "max": [0.995, 0.54]}],
+    }, "drop")
+    sim = Simulation(level)
+    sim.run(1.5)
+    pos = sim.particles.position[:sim.particles.count]
+    assert float(pos[:, 1].max()) < 0.2, np.sort(pos[:, 1])[-4:]
+
+
 def test_a_heavy_box_sinks_and_a_light_one_on_the_floor_rises():
     heavy = {"kind": "box", "center": [0.3, 0.6], "size": [0.12, 0.12], "body": "dynamic", "density": 3000.0}
     light = {"kind": "box", "center": [0.7, 0.061], "size": [0.12, 0.12], "body": "dynamic", "density": 300.0}

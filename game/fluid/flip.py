@@ -533,9 +533,11 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers):
 
 
 @nb.njit(cache=True, _nrt=False)
-def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, stage):
+def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage):
     """Which faces hold a value before extrapolation: closed ones, and open ones a particle
-    reached (``stage`` 0, before the solve) or next to a water cell (1, after it). For the
+    reached (``stage`` 0, before the solve) or next to a water cell or an air cell that holds
+    particles (1, after it: a free-surface cell less than half full, whose particles fly on with
+    their own velocity; the water's, carried out to them, would take their fall away). For the
     field's change (2) a face a static collider closes has none: it takes the water's beside it,
     so a particle next to a wall gets the same change as one a cell away (a wall's own zero
     would leave it the gravity the solve took from the water, substep after substep).
@@ -549,7 +551,8 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
             if u_closed[i, j]:
                 u_known[i, j] = 0 if (stage == 2 and u_owner[i, j] < 0) else 1
             elif stage > 0:
-                u_known[i, j] = 1 if (fluid[i - 1, j] or fluid[i, j]) else 0
+                u_known[i, j] = 1 if (fluid[i - 1, j] or fluid[i, j] or _holds(i - 1, j, cell, solid)
+                                      or _holds(i, j, cell, solid)) else 0
             else:
                 u_known[i, j] = 1 if uw[i, j] > 0.0 else 0
     for i in range(nx):
@@ -557,7 +560,8 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
             if v_closed[i, j]:
                 v_known[i, j] = 0 if (stage == 2 and v_owner[i, j] < 0) else 1
             elif stage > 0:
-                v_known[i, j] = 1 if (fluid[i, j - 1] or fluid[i, j]) else 0
+                v_known[i, j] = 1 if (fluid[i, j - 1] or fluid[i, j] or _holds(i, j - 1, cell, solid)
+                                      or _holds(i, j, cell, solid)) else 0
             else:
                 v_known[i, j] = 1 if vw[i, j] > 0.0 else 0
 
@@ -1039,6 +1043,12 @@ def _surface_share(filled):
 
 
 @nb.njit(cache=True, inline="always")
+def _holds(i, j, cell, solid):
+    """Cell (i, j) (inside the grid) has a particle in it and no solid."""
+    return 0 <= i < cell.shape[0] and 0 <= j < cell.shape[1] and cell[i, j] > 0 and not solid[i, j]
+
+
+@nb.njit(cache=True, inline="always")
 def _beside_air(i, j, nx, ny, cell, solid):
     """Cell (i, j) has a neighbour inside the grid with no particle and no solid in it."""
     for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
@@ -1307,7 +1317,7 @@ class FlipSolver:
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
                        self.v_owner, body_previous, body_current)
         known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
-                    self.v_known, self.fluid, 0)
+                    self.v_known, self.fluid, self.cell, self.solid, 0)
         extrapolate(nx, ny, self.u, self.u_known, self.v, self.v_known, 2)
         self.u_old[:] = self.u
         self.v_old[:] = self.v
@@ -1326,13 +1336,13 @@ class FlipSolver:
         self.max_density_error = float(self.result[2])
         self.mean_density_error = float(self.result[3])
         known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
-                    self.v_known, self.fluid, 1)
+                    self.v_known, self.fluid, self.cell, self.solid, 1)
         extrapolate(nx, ny, self.u, self.u_known, self.v, self.v_known, 2)
         # the field's change, for FLIP (u_old becomes du in place)
         np.subtract(self.u, self.u_old, out=self.u_old)
         np.subtract(self.v, self.v_old, out=self.v_old)
         known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
-                    self.v_known, self.fluid, 2)
+                    self.v_known, self.fluid, self.cell, self.solid, 2)
         extrapolate(nx, ny, self.u_old, self.u_known, self.v_old, self.v_known, 2)
         split(to_particles, n, particles.position, particles.previous, particles.velocity, self.target,
               self.new_velocity, ox, oy, dx, dt, self.u, self.v, self.u_old, self.v_old, self.flip)
