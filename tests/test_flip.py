@@ -57,6 +57,29 @@ def test_a_drop_released_beside_a_wall_falls():
     assert float(pos[:, 1].max()) < 0.2, np.sort(pos[:, 1])[-4:]
 
 
+def test_a_plank_released_tilted_comes_to_lie_flat_and_stays():
+    """A plank 0.4 x 0.1 m of density 500, released 0.2 rad off flat on a still pool, lies flat
+    and stays so (within 0.01-0.04 rad from its fourth second). With whole faces the water's
+    pressure gave it no restoring torque within about 0.07 rad (it acted at the faces, wherever
+    the plank's surface lay), and it rocked through 0.1-0.2 rad for as long as it floated."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [3.0, 0.9]},
+        "fluid": {"preset": "water", "spacing": 0.02, "solver": "flip"},
+        "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [3.0, 0.45]}],
+        "colliders": [{"kind": "box", "center": [1.5, 0.455], "size": [0.4, 0.1], "angle": 0.2, "body": "dynamic",
+                       "density": 500.0, "id": "plank"}],
+    }, "plank")
+    sim = Simulation(level)
+    body = sim.world.bodies[0].body
+    sim.run(3.0)
+    tilts = []
+    for _ in range(10):
+        sim.run(0.5)
+        tilts.append(body.angle + 0.2)  # the level's angle is in the plank's shape: flat is -0.2 here
+    assert max(abs(t) for t in tilts) < 0.06, tilts
+
+
 def test_a_heavy_box_sinks_and_a_light_one_on_the_floor_rises():
     heavy = {"kind": "box", "center": [0.3, 0.6], "size": [0.12, 0.12], "body": "dynamic", "density": 3000.0}
     light = {"kind": "box", "center": [0.7, 0.061], "size": [0.12, 0.12], "body": "dynamic", "density": 300.0}
