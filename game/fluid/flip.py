@@ -755,10 +755,11 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     the free surface less than half full among them), closed faces without flow through them;
     then subtract its gradient from the open faces next to water.
 
-    A dynamic body's closed faces are unknowns of the same solve (the variational coupling of
-    rigid bodies): the pressure in the water's cells beside them changes the body's velocity by
-    ``body_inverse`` (1 / mass, 1 / mass, 1 / moment) times its impulse (``scale`` = rho dx^2 times
-    the pressure, into the face), and the face then moves with the body. The system stays
+    A dynamic body's faces (the parts of them it covers, ``cover``) are unknowns of the same solve
+    (the variational coupling of rigid bodies): the pressure in the water's cells beside them
+    changes the body's velocity by ``body_inverse`` (1 / mass, 1 / mass, 1 / moment) times its
+    impulse (``scale`` = rho dx^2 times the pressure, into the face), and the face then moves with
+    the body. The system stays
     symmetric and positive: each body adds W^T M^-1 W to the cells' matrix. ``body_sum`` ends as
     each body's impulse (x, y, torque); its closed faces move with its new velocity.
 
@@ -785,11 +786,7 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             if (fluid[i, j] == 1 and mass[i, j] < 0.5 * rest_mass * share[i, j]
                     and u_owner[i, j] < 0 and u_owner[i + 1, j] < 0 and v_owner[i, j] < 0 and v_owner[i, j + 1] < 0
                     and _beside_air(i, j, nx, ny, cell, solid)):
-                fluid[i, j] = 3
-    for i in range(nx):
-        for j in range(ny):
-            if fluid[i, j] == 3:
-                fluid[i, j] = 0
+                fluid[i, j] = 0  # (the test reads the particle counts, not these marks)
     iterations = 0
     relative = 0.0
     solves = 0
@@ -857,10 +854,11 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             if fluid[i, j] == 2:  # an opened cell holds water for the faces' extrapolation
                 fluid[i, j] = 1
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
-    # pressure lies at the cells' centres, half a cell off the face: the face gets the cell's
-    # plus the weight of the half cell of water between them (``entry_shift``, g . (face - centre)
-    # in the pressure's units; without it a floating body sat rho g dx / 2 too high), never a pull
-    # where the cell had a push. The shift is not in the solve: the water beside a body is off
+    # pressure lies at the cells' centres, off the body's surface: a covered part gets the cell's
+    # plus the weight of the water between the centre and where the lines across the face reach
+    # the body (``entry_shift``, g . (surface - centre) in the pressure's units, _side; without it
+    # a floating body sat rho g dx / 2 too high), never a pull where the cell had a push. The
+    # shift is not in the solve: the water beside a body is off
     # divergence free by it (0.09 m/s, 2 % of a cell a substep, beside a tilted floating box).
     # Taken into the right-hand side instead (consistent), the solve gives part of it back: the
     # floating case read 0.067 against 0.036 at its 4 s (both about 0.08 at 6 s, the boxes still
@@ -1202,9 +1200,7 @@ class FlipSolver:
         self.v_closed = self.v_closed_static.copy()
         self.v_owner = self.v_owner_static.copy()
         self.bodies_closed = False  # whether the arrays above hold faces that bodies closed
-        # how much of each face the bodies cover (cover_faces: lines of SAMPLES from the lower cell,
-        # the upper and either), none where no body is
-        self.cover = np.zeros(0, np.float32)  # the faces near each body (cover_faces), box by box
+        self.cover = np.zeros(0, np.float32)  # how much of each face near a body it covers, box by box
         self.box = np.zeros((1, 6), np.int64)  # per body: its box's first column and row, size, cover offsets
         self.u = np.zeros((nx + 1, ny))
         self.u_old = np.zeros_like(self.u)
