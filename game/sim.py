@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+import game.jit  # noqa: F401  (numba's compile, faster: before any kernel compiles)
 from game.fluid.boundary import Contacts
 from game.fluid.clavet import ClavetSolver, relaxation_passes
 from game.fluid.flip import FlipSolver
@@ -100,28 +101,19 @@ def update_velocity(position, previous, velocity, count, dt):
         velocity[i, 1] = (position[i, 1] - previous[i, 1]) * inv
 
 
-@nb.njit(cache=True)
 def fastest(velocity, count):
-    """Largest particle speed (fixed order)."""
-    best = 0.0
-    for i in range(count):
-        s = velocity[i, 0] * velocity[i, 0] + velocity[i, 1] * velocity[i, 1]
-        if s > best:
-            best = s
-    return math.sqrt(best)
+    """Largest particle speed (a NaN speed is passed over). (This and the small passes below run
+    once a step or less, in numpy: each kernel costs the first start a compile of its own.)"""
+    v = velocity[:count]
+    with np.errstate(over="ignore", invalid="ignore"):
+        return math.sqrt(float(np.fmax.reduce(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1], initial=0.0)))
 
 
-@nb.njit(cache=True)
 def finite_mask(position, velocity, count, keep):
     """keep[i] = position and velocity finite; returns how many are not."""
-    bad = 0
-    for i in range(count):
-        ok = (np.isfinite(position[i, 0]) and np.isfinite(position[i, 1])
-              and np.isfinite(velocity[i, 0]) and np.isfinite(velocity[i, 1]))
-        keep[i] = ok
-        if not ok:
-            bad += 1
-    return bad
+    ok = np.isfinite(position[:count]).all(axis=1) & np.isfinite(velocity[:count]).all(axis=1)
+    keep[:count] = ok
+    return int(count - np.count_nonzero(ok))
 
 
 @nb.njit(cache=True)
@@ -162,43 +154,32 @@ def screen(position, previous, velocity, count, lo_x, lo_y, hi_x, hi_y, keep):
     return bad, far
 
 
-@nb.njit(cache=True)
+def _inside(position, count, lo_x, lo_y, hi_x, hi_y):
+    x = position[:count, 0]
+    y = position[:count, 1]
+    return (lo_x <= x) & (x <= hi_x) & (lo_y <= y) & (y <= hi_y)
+
+
 def outside_mask(position, count, lo_x, lo_y, hi_x, hi_y, keep):
-    """keep[i] &= particle inside the rectangle; returns how many are outside."""
-    out = 0
-    for i in range(count):
-        x = position[i, 0]
-        y = position[i, 1]
-        if x < lo_x or x > hi_x or y < lo_y or y > hi_y:
-            if keep[i]:
-                out += 1
-            keep[i] = False
-    return out
+    """keep[i] &= particle inside the rectangle (a NaN coordinate counts as inside); returns how
+    many that were kept are outside."""
+    x = position[:count, 0]
+    y = position[:count, 1]
+    out = (x < lo_x) | (x > hi_x) | (y < lo_y) | (y > hi_y)
+    gone = int(np.count_nonzero(out & keep[:count]))
+    keep[:count] &= ~out
+    return gone
 
 
-@nb.njit(cache=True)
 def inside_rect_remove(position, count, lo_x, lo_y, hi_x, hi_y, keep):
-    """Mark the particles inside the rectangle for removal (a drain); returns how many."""
-    removed = 0
-    for i in range(count):
-        x = position[i, 0]
-        y = position[i, 1]
-        if lo_x <= x <= hi_x and lo_y <= y <= hi_y and keep[i]:
-            keep[i] = False
-            removed += 1
-    return removed
+    """Mark the kept particles inside the rectangle for removal (a drain); returns how many."""
+    hit = _inside(position, count, lo_x, lo_y, hi_x, hi_y) & keep[:count]
+    keep[:count] &= ~hit
+    return int(np.count_nonzero(hit))
 
 
-
-@nb.njit(cache=True)
 def count_in_rect(position, count, lo_x, lo_y, hi_x, hi_y):
-    n = 0
-    for i in range(count):
-        x = position[i, 0]
-        y = position[i, 1]
-        if lo_x <= x <= hi_x and lo_y <= y <= hi_y:
-            n += 1
-    return n
+    return int(np.count_nonzero(_inside(position, count, lo_x, lo_y, hi_x, hi_y)))
 
 
 @nb.njit(cache=True)
@@ -931,9 +912,9 @@ def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
         elif cold and threads() > 1:
             helper = _start_helper(solvers)
             if helper is not None:
-                # two processes share the first compile: the helper the swept clamp, the coupling,
-                # the contact search and the polygons' edge burial (half the work), which it leaves
-                # in the cache for this one to load, this one the rest
+                # two processes share the first compile: the helper its half (_compile: the swept
+                # clamp's or the grid solver's pressure solve), which it leaves in the cache for
+                # this one to load, this one the rest
                 _compile(solvers, "rest")
                 helped = _helper_result(helper)
         _compile(solvers)
@@ -1003,17 +984,20 @@ def _compiled_count() -> int:
 
 
 def _compile(solvers, part: str = "all") -> None:
-    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, only the swept clamp's, the
-    coupling's, the contact search's and the escape count's (``sweep``: the scene is built, its
-    particles swept, coupled, their contacts found and counted once), or the ``rest`` (the steps
-    and the summary with those left out). The contact search shares its distance functions with the
-    clamp's push-out.
+    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, the helper process's half
+    (``sweep``) or this one's (``rest``). The halves are cut by the compile time they measured, the
+    helper's being the shorter by the time it takes to start:
+
+    - a particle solver's ``sweep`` is the swept clamp, the contact search and the escape count
+      (the scene is built, its particles swept, their contacts found and counted once), which share
+      their distance functions; its ``rest`` the steps (the coupling among them) and the summary;
+    - a grid solver's ``sweep`` is its pressure solve alone, its ``rest`` everything else, the
+      clamp among it.
 
     The ``rest`` part's scene has no polygon (round bodies, an open world: a closed world's walls
     are polygons): the same kernel signatures (an empty vertex array has the type of a full one)
-    without the polygons' edge burial, which the ``sweep`` part compiles (the ``rest``, with the
-    solvers' pass sequences, is the longer of the two); both processes had compiled it (1.3 s
-    each)."""
+    without the polygons' edge burial, which the ``sweep`` part compiles; both processes had
+    compiled it (1.3 s each)."""
     from game.level import parse_level
 
     polygons = part != "rest"
@@ -1038,17 +1022,23 @@ def _compile(solvers, part: str = "all") -> None:
     }, "<warm-up>")
     for solver in solvers or SOLVERS:
         sim = Simulation(level, solver=solver)
+        if part == "sweep" and sim.on_grid:
+            # a grid solver's own kernels are the larger share: its pressure solve here, the rest
+            # (the clamp among them) in the other process
+            f = sim.fluid
+            f.solve(sim.dt, sim.body_inverse, f.no_bodies, f.no_bodies, WATER_DENSITY)
+            continue
         if part == "sweep":
             p = sim.particles
             sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                        sim.hit_move)
-            if not sim.on_grid:  # a grid solver has no wall contacts and couples in its solve
-                sim._couple(p.count, sim.dt, sim.body_current, sim.keep)
-                sim._contacts(p.count, sim.body_current)
+            sim._contacts(p.count, sim.body_current)
             sim.escaped()
             continue
-        if part == "rest":
-            sim._sweep = sim._couple = sim._contacts = lambda *args: None
+        if part == "rest" and sim.on_grid:
+            sim.fluid.solve = lambda *args: None
+        elif part == "rest":  # (the coupling runs here: on the rest's empty contacts, with the same types)
+            sim._sweep = sim._contacts = lambda *args: None
             sim.escaped = lambda: 0
         sim.run(2 * sim.dt)
         sim.summary()

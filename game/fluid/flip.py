@@ -182,7 +182,7 @@ def _slot(box, q, axis, i, j):
     return box[q, 4 + axis] + ((i - i0) * rows + (j - j0)) * COVER
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, sin, kind, radius, a, b, vertices,
            vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny,
            moving, body_current):
@@ -566,7 +566,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
                 v_known[i, j] = 1 if vw[i, j] > 0.0 else 0
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
               rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc,
               airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
@@ -693,7 +693,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
     return m, entries, worst, total
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries,
            entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
     """Conjugate gradients with the MIC(0) factor ``pc``, from x = 0 or (``warm``) from the x given,
@@ -951,7 +951,7 @@ def ox_of(i, ox, dx, body_current, q):
     return ox + (i + 0.5) * dx - body_current[q, 0]
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _multiply(m, d, out, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w, body_inverse,
               body_sum, scale):
     """out = (A + W^T M^-1 W scale) d; returns d . out."""
@@ -986,7 +986,7 @@ def _multiply(m, d, out, diag, left, right, down, up, wr, wu, entries, entry_cel
     return dot
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _ground_sealed(m, left, right, down, up, diag, airy, group, queue):
     """Give every group of water cells that no air face bounds (water sealed in static solids, in a
     kinematic body, or between a body and a wall) one air face of its own at its first cell:
@@ -1065,7 +1065,7 @@ def _filled(i, j, nx, ny, cell, solid):
     return cell[i, j] > 0 or solid[i, j] != 0
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _precondition(m, res, z, pc, left, right, down, up, wr, wu):
     """z = M^-1 res for the MIC(0) factor ``pc`` (cells in column order: left and down come
     first; ``wr``, ``wu``: the weights of each cell's links right and up); returns z . res."""
@@ -1319,13 +1319,7 @@ class FlipSolver:
         self.v_old[:] = self.v
         if body_inverse is None or not moving:
             body_inverse = self.no_bodies[:, :3]
-        if self.body_sum.shape[0] != body_inverse.shape[0]:
-            self.body_sum = np.zeros((body_inverse.shape[0], 3))
-        project(nx, ny, ox, oy, dx, dt, self.gravity[0], self.gravity[1], self.u, self.u_closed, self.u_owner, self.v,
-                self.v_closed, self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass,
-                self.share, self.correction, self.tolerance, self.iterations, self.separation, self.fluid,
-                self.pressure, self.index, *self.system, *self.entries, *self.weights, body_inverse, body_previous,
-                body_current, self.body_sum, density * dx * dx, self.result)
+        self.solve(dt, body_inverse, body_previous, body_current, density)
         self.last_iterations = int(self.result[0])
         self.last_residual = float(self.result[1])
         self.last_solves = int(self.result[4])
@@ -1344,6 +1338,20 @@ class FlipSolver:
               self.new_velocity, ox, oy, dx, dt, self.u, self.v, self.u_old, self.v_old, self.flip)
         if moving and impulse is not None:
             impulse[:self.body_sum.shape[0], 0:3] += self.body_sum
+
+    def solve(self, dt: float, body_inverse: np.ndarray, body_previous: np.ndarray, body_current: np.ndarray,
+              density: float) -> None:
+        """The pressure solve on the faces as they stand (module docstring, 3): ``result`` and
+        ``body_sum`` get what it measured and gave the bodies. (Its own method: the first start
+        compiles it in the helper process, it being the larger half of this solver's kernels.)"""
+        if self.body_sum.shape[0] != body_inverse.shape[0]:
+            self.body_sum = np.zeros((body_inverse.shape[0], 3))
+        dx = self.kernel_radius
+        project(self.nx, self.ny, self.origin[0], self.origin[1], dx, dt, self.gravity[0], self.gravity[1], self.u,
+                self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner, self.cover, self.box, self.solid,
+                self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance, self.iterations,
+                self.separation, self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights,
+                body_inverse, body_previous, body_current, self.body_sum, density * dx * dx, self.result)
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """After the clamp and ``v = (x - x_prev) / dt``: the particles it did not stop keep their

@@ -19,7 +19,7 @@ import numpy as np
 from game.fluid.kernels import COLUMNS
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def cell_of(px, py, origin_x, origin_y, inv_width, inv_height, nx, ny):
     """Cell coordinates of a point, clamped into the grid."""
     cx = int(np.floor((px - origin_x) * inv_width))
@@ -76,35 +76,31 @@ def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_heigh
 
 
 @nb.njit(cache=True)
-def gather_rows(source, order, count, scratch):
-    """``source[:count] = source[order]`` for a 2-D array, through ``scratch``."""
+def gather(order, count, rows, values, position, previous, velocity, pressure, ids, calm, awake, active):
+    """Every carried array ``= array[order]`` over ``count`` slots, through the scratch ``rows``
+    (count x 2) and ``values`` (int64; the sleeping state packed into one slot per particle). One
+    kernel for all of them: each kernel costs the first start a compile of its own."""
+    for source in (position, previous, velocity):
+        for k in range(count):
+            j = order[k]
+            rows[k, 0] = source[j, 0]
+            rows[k, 1] = source[j, 1]
+        for k in range(count):
+            source[k, 0] = rows[k, 0]
+            source[k, 1] = rows[k, 1]
+    for k in range(count):
+        rows[k, 0] = pressure[order[k]]
+    for k in range(count):
+        pressure[k] = rows[k, 0]
+    for k in range(count):
+        values[k] = ids[order[k]]
+    for k in range(count):
+        ids[k] = values[k]
     for k in range(count):
         j = order[k]
-        scratch[k, 0] = source[j, 0]
-        scratch[k, 1] = source[j, 1]
+        values[k] = (np.int64(calm[j]) << 2) | (np.int64(awake[j]) << 1) | np.int64(active[j])
     for k in range(count):
-        source[k, 0] = scratch[k, 0]
-        source[k, 1] = scratch[k, 1]
-
-
-@nb.njit(cache=True)
-def gather_values(source, order, count, scratch):
-    """``source[:count] = source[order]`` for a 1-D array, through ``scratch``."""
-    for k in range(count):
-        scratch[k] = source[order[k]]
-    for k in range(count):
-        source[k] = scratch[k]
-
-
-@nb.njit(cache=True)
-def gather_flags(calm, awake, active, order, count, scratch):
-    """``calm``, ``awake``, ``active`` (the sleeping state) each ``= array[order]`` over ``count``
-    slots, packed into one int64 ``scratch`` slot per particle on the way."""
-    for k in range(count):
-        j = order[k]
-        scratch[k] = (np.int64(calm[j]) << 2) | (np.int64(awake[j]) << 1) | np.int64(active[j])
-    for k in range(count):
-        packed = scratch[k]
+        packed = values[k]
         calm[k] = packed >> 2
         awake[k] = (packed >> 1) & 1 != 0
         active[k] = packed & 1 != 0
@@ -126,17 +122,15 @@ class Grid:
         self.particle_cell = np.zeros(0, dtype=np.int32)
         self._order = np.zeros(0, dtype=np.int32)
         self._rows = np.zeros((0, 2))
-        self._values = np.zeros(0)
         self._ints = np.zeros(0, dtype=np.int64)
 
     def _scratch(self, capacity: int) -> None:
         if len(self._order) < capacity:
             self._order = np.zeros(capacity, dtype=np.int32)
             self.particle_cell = np.zeros(capacity, dtype=np.int32)
-            # scratch, one buffer seen three ways (the gathers run one after another); the sort's
+            # scratch, one buffer seen two ways (the gather's rows and its integers); the sort's
             # per-slot cells go in particle_cell, which it fills with the sorted slots' cells at its end
             self._rows = np.zeros((capacity, 2))
-            self._values = self._rows.reshape(-1)[:capacity]
             self._ints = self._rows.reshape(-1).view(np.int64)[:capacity]
 
     def rows(self, capacity: int) -> np.ndarray:
@@ -153,9 +147,5 @@ class Grid:
             particles.position, particles.ids, n, self.origin[0], self.origin[1], self.inv_width,
             self.inv_cell, self.nx, self.ny, self.cell_start, self._order, self.particle_cell,
         )
-        order = self._order
-        for array in (particles.position, particles.previous, particles.velocity):
-            gather_rows(array, order, n, self._rows)
-        gather_values(particles.pressure, order, n, self._values)
-        gather_values(particles.ids, order, n, self._ints)
-        gather_flags(particles.calm, particles.awake, particles.active, order, n, self._ints)
+        gather(self._order, n, self._rows, self._ints, particles.position, particles.previous, particles.velocity,
+               particles.pressure, particles.ids, particles.calm, particles.awake, particles.active)

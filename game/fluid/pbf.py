@@ -133,7 +133,7 @@ def artificial_pressure(w, scorr_k, scorr_n, inv_w_dq):
     return -scorr_k * value
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cpython_wrapper=True)
 def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_radius, scale, step,
                           scorr_k, scorr_n, inv_w_dq):
     """The pair correction of particle ``i`` when a neighbour sits at its very point, such pairs

@@ -54,7 +54,7 @@ def rotate(px, py, angle):
     return c * px - s * py, s * px + c * py
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def ray_circle(sx, sy, dx, dy, cx, cy, radius):
     """Entering hit of ``s + t d`` (t in [0, 1]) with a circle: (t, nx, ny); t = NO_HIT if none."""
     fx = sx - cx
@@ -82,7 +82,7 @@ def ray_circle(sx, sy, dx, dy, cx, cy, radius):
     return t, nx / norm, ny / norm
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def ray_capsule(sx, sy, dx, dy, ax, ay, bx, by, radius):
     """Entering hit of ``s + t d`` with the capsule around segment a-b: (t, nx, ny)."""
     ex = bx - ax
@@ -117,7 +117,7 @@ def ray_capsule(sx, sy, dx, dy, ax, ay, bx, by, radius):
     return best_t, best_nx, best_ny
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def distance_segment(px, py, ax, ay, bx, by):
     """Distance from p to segment a-b and the unit direction from the segment to p."""
     ex = bx - ax
@@ -141,7 +141,7 @@ def distance_segment(px, py, ax, ay, bx, by):
     return 0.0, 0.0, 1.0
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Signed distance from p (in the shape's frame) to shape k's surface, and the outward normal.
 
@@ -281,7 +281,7 @@ def box_gap(k, px, py, kind, radius, a, b):
     return max(gx, gy, 0.0)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny).
 
@@ -426,7 +426,7 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
     return best_d, best_nx, best_ny, best_k
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
     """Distance from the shape frame's origin to the farthest point of shape k."""
     if kind[k] == CIRCLE:
@@ -439,7 +439,7 @@ def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
     return far + radius[k]
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
               outer, body, body_current):
     """Move p (world) out of moving shape k along the shape's surface: back the way the particle
