@@ -68,6 +68,9 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
     j0 = max(j0, 0)
     i1 = min(i1, nx)
     j1 = min(j1, ny)
+    # earliest_hit's first_pass, False as a value: numba gives a constant False a type of its own, and
+    # compiled the query once more for it than for the sweep (1.1 s of a first start)
+    later = dx < 0.0
     for i in range(i0, i1):
         for j in range(j0, j1):
             cx = ox + (i + 0.5) * dx
@@ -93,7 +96,7 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
                 continue
             sx = ox + (i - 0.5) * dx
             sy = oy + (j + 0.5) * dx
-            _, _, _, _, _, k = earliest_hit(sx, sy, sx + dx, sy, False, 0.0, kind, radius, a, b, vertices,
+            _, _, _, _, _, k = earliest_hit(sx, sy, sx + dx, sy, later, 0.0, kind, radius, a, b, vertices,
                                             vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
                                             origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
                                             body_current)
@@ -114,7 +117,7 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
                 continue
             sx = ox + (i + 0.5) * dx
             sy = oy + (j - 0.5) * dx
-            _, _, _, _, _, k = earliest_hit(sx, sy, sx, sy + dx, False, 0.0, kind, radius, a, b, vertices,
+            _, _, _, _, _, k = earliest_hit(sx, sy, sx, sy + dx, later, 0.0, kind, radius, a, b, vertices,
                                             vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
                                             origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
                                             body_current)
@@ -190,6 +193,7 @@ def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, s
     the axis (ax, ay) from the lower cell's centre (sx, sy); ``ext_lo``: the upper cell's centre is
     inside, so the lines from below run on to its far side (``ext_hi`` the same from above).
     Nothing when the face's centre lies farther from the body than any line reaches."""
+    later = dx < 0.0  # earliest_hit's first_pass, False as a value (classify says why)
     reach = 1.3 * dx if (ext_lo or ext_hi) else 0.75 * dx
     if _body_distance(sx + 0.5 * ax * dx, sy + 0.5 * ay * dx, q, cos, sin, kind, radius, a, b, vertices, vertex_start,
                       vertex_count, outer, body, moving, body_current) > reach:
@@ -230,13 +234,13 @@ def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, s
                 hi_t += t
                 hi_off += off
         if not inside0 and not inside1 and d0 + d1 < dx:  # a part between the two ends may cross the line
-            t, _, _, _, _, k = earliest_hit(px, py, ex, ey, False, 0.0, kind, radius, a, b, vertices, vertex_start,
+            t, _, _, _, _, k = earliest_hit(px, py, ex, ey, later, 0.0, kind, radius, a, b, vertices, vertex_start,
                                             vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
                                             inv_cell, gnx, gny, moving, body_current, body_current)
             if k >= 0 and body[k] == q:
                 # and where it leaves, from the other end (a body as wide as most of the line: a
                 # ball between two centres has its top there, not at its bottom)
-                back, _, _, _, _, k = earliest_hit(ex, ey, px, py, False, 0.0, kind, radius, a, b, vertices,
+                back, _, _, _, _, k = earliest_hit(ex, ey, px, py, later, 0.0, kind, radius, a, b, vertices,
                                                    vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
                                                    origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
                                                    body_current)
@@ -576,7 +580,7 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
     entries and the MIC(0) factor. ``airy`` gets each cell's open faces to the air. Returns the
     cells, the entries, and the cells' largest and summed excess of particles."""
     inv = 1.0 / dt
-    m = 0
+    m = np.int64(0)  # (a literal 0 compiled _ground_sealed once more, for that type)
     for i in range(nx):
         for j in range(ny):
             index[i, j] = -1
