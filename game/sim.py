@@ -902,8 +902,9 @@ def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
         cold = _cache_is_cold()
         if elsewhere and (cold or _cache_is_cold(solvers or SOLVERS)):
             # both parts in helper processes (one process with one thread: the whole compile in one),
-            # or only the solvers' part when the clamp's is in the cache already
-            parts = ("rest",) if not cold else ("sweep", "rest") if threads() > 1 else ("all",)
+            # or everything in one when the clamp is in the cache already (it loads from there; a grid
+            # solver's helper part is its pressure solve, not the clamp, so "rest" would leave it out)
+            parts = ("sweep", "rest") if cold and threads() > 1 else ("all",)
             helpers = [_start_helper(solvers, part) for part in parts]
             if notice and any(h is not None for h in helpers) and not told.is_set():
                 told.set()
