@@ -900,17 +900,20 @@ def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
     start_threads()
     try:
         cold = _cache_is_cold()
+        # the helper's half of a grid solver is its pressure solve, not the clamp: with the clamp in
+        # the cache already (another solver's levels compiled it) the halves still pay
+        halves = cold or any(getattr(SOLVERS[s], "uses_colliders", False) and _cache_is_cold([s])
+                             for s in solvers or SOLVERS)
         if elsewhere and (cold or _cache_is_cold(solvers or SOLVERS)):
             # both parts in helper processes (one process with one thread: the whole compile in one),
-            # or everything in one when the clamp is in the cache already (it loads from there; a grid
-            # solver's helper part is its pressure solve, not the clamp, so "rest" would leave it out)
-            parts = ("sweep", "rest") if cold and threads() > 1 else ("all",)
+            # or everything in one when neither half is worth a process of its own
+            parts = ("sweep", "rest") if halves and threads() > 1 else ("all",)
             helpers = [_start_helper(solvers, part) for part in parts]
             if notice and any(h is not None for h in helpers) and not told.is_set():
                 told.set()
                 notice(COMPILING)
             helped = sum(_helper_result(h) for h in helpers if h is not None)
-        elif cold and threads() > 1:
+        elif halves and threads() > 1:
             helper = _start_helper(solvers)
             if helper is not None:
                 # two processes share the first compile: the helper its half (_compile: the swept

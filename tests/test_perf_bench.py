@@ -111,15 +111,19 @@ def test_a_warm_up_elsewhere_leaves_an_empty_cache_to_helper_processes(monkeypat
     monkeypatch.setattr(simmod, "_helper_result", lambda helper: 41)
     assert simmod.warm_up(["pbf"], elsewhere=True) == 41
     assert started == ["all"] and compiled_here == ["all"]
-    # a solver whose own kernels are not cached, the clamp's being cached: one helper, for all of
-    # it (it loads the clamp; a grid solver's own kernels lie in both halves)
-    for solver in ("clavet", "flip"):
+    # a particle solver whose own kernels are not cached, the clamp's being cached: one helper, for
+    # all of it (it loads the clamp); a grid solver's own kernels are in both halves (the helper's
+    # is its pressure solve), so both halves still go to helpers, and from the command line one
+    monkeypatch.setattr(simmod, "threads", lambda: 2)
+    monkeypatch.setattr(simmod, "_cache_is_cold", lambda solvers=None: solvers is not None)
+    monkeypatch.setattr(simmod, "_helper_result", lambda helper: 6)
+    for solver, elsewhere, helpers, here in (("clavet", True, ["all"], ["all"]),
+                                              ("flip", True, ["sweep", "rest"], ["all"]),
+                                              ("clavet", False, [], ["all"]),
+                                              ("flip", False, ["sweep"], ["rest", "all"])):
         started.clear(), compiled_here.clear()
-        monkeypatch.setattr(simmod, "threads", lambda: 2)
-        monkeypatch.setattr(simmod, "_cache_is_cold", lambda solvers=None: solvers is not None)
-        monkeypatch.setattr(simmod, "_helper_result", lambda helper: 6)
-        assert simmod.warm_up([solver], elsewhere=True) == 6
-        assert started == ["all"] and compiled_here == ["all"]
+        assert simmod.warm_up([solver], elsewhere=elsewhere) == 6 * len(helpers)
+        assert started == helpers and compiled_here == here, (solver, elsewhere)
     monkeypatch.setattr(simmod, "_cache_is_cold", lambda solvers=None: True)
     # the command line's warm-up shares the work with one helper
     started.clear(), compiled_here.clear()
