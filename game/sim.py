@@ -1026,18 +1026,18 @@ def _compile(solvers, part: str = "all") -> None:
     }, "<warm-up>")
     for solver in solvers or SOLVERS:
         sim = Simulation(level, solver=solver)
-        if part == "sweep" and sim.on_grid:
-            # a grid solver's own kernels are the larger share: its pressure solve here, the rest
-            # (the clamp among them) in the other process
-            f = sim.fluid
-            f.solve(sim.dt, sim.body_inverse, f.no_bodies, f.no_bodies, WATER_DENSITY)
-            continue
         if part == "sweep":
-            p = sim.particles
-            sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
-                       sim.hit_move)
-            sim._contacts(p.count, sim.body_current)
-            sim.escaped()
+            if sim.on_grid:
+                # a grid solver's own kernels are the larger share: its pressure solve here, the rest
+                # (the clamp among them) in the other process
+                f = sim.fluid
+                f.solve(sim.dt, sim.body_inverse, f.no_bodies, f.no_bodies, WATER_DENSITY)
+            else:
+                p = sim.particles
+                sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
+                           sim.hit_move)
+                sim._contacts(p.count, sim.body_current)
+                sim.escaped()
             continue
         if part == "rest" and sim.on_grid:
             sim.fluid.solve = lambda *args: None
