@@ -73,3 +73,73 @@ def test_a_level_may_turn_sleeping_off():
     sim = Simulation(_pool(params={"sleep_speed": 0.0}))
     sim.run(3.0)
     assert sim.sleep is None and sim.asleep_count() == 0 and sim.summary()["asleep"] == 0
+
+
+def _settle_by_the_rules(position, previous, velocity, calm, awake, active, n, limit2, steps, origin, inv, rnx, rny,
+                         boxes):
+    """The sleeping regions' bookkeeping of game/fluid/sleep.py written out particle by particle."""
+    def region(x, y):
+        rx = min(max(int(np.floor((x - origin[0]) * inv)), 0), rnx - 1)
+        ry = min(max(int(np.floor((y - origin[1]) * inv)), 0), rny - 1)
+        return ry, rx
+
+    restless = np.zeros((rny, rnx), dtype=bool)
+    for i in range(n):
+        v2 = velocity[i, 0] ** 2 + velocity[i, 1] ** 2
+        if not v2 <= limit2:  # NaN counts as fast
+            calm[i] = 0
+        elif calm[i] < steps:
+            calm[i] += 1
+        if calm[i] < steps:
+            restless[region(*position[i])] = True
+    for lo_x, lo_y, hi_x, hi_y in boxes:
+        (ay, ax), (by, bx) = region(lo_x, lo_y), region(hi_x, hi_y)
+        restless[ay:by + 1, ax:bx + 1] = True
+
+    def spread(source):
+        return np.array([[source[max(y - 1, 0):y + 2, max(x - 1, 0):x + 2].any() for x in range(rnx)]
+                         for y in range(rny)])
+
+    awake_region = spread(restless)
+    active_region = spread(awake_region)
+    for i in range(n):
+        r = region(*position[i])
+        if awake[i] and not awake_region[r]:
+            velocity[i] = 0.0
+            previous[i] = position[i]
+        awake[i] = awake_region[r]
+        active[i] = active_region[r]
+    return int(sum(awake[:n]))
+
+
+def test_the_sleeping_bookkeeping_follows_its_rules_particle_by_particle():
+    from game.fluid.sleep import settle
+
+    rng = np.random.default_rng(7)
+    for trial in range(40):
+        n = int(rng.integers(0, 400))
+        capacity = n + 3  # the arrays are longer than the water, as the particles' are
+        rnx, rny = int(rng.integers(1, 12)), int(rng.integers(1, 9))
+        inv = float(rng.uniform(2.0, 10.0))
+        origin = rng.normal(0.0, 1.0, 2)
+        position = origin + rng.uniform(-0.3, 1.3, (capacity, 2)) * [rnx / inv, rny / inv]
+        # mostly calm water, so that the restless regions are few and their spread shows
+        velocity = rng.normal(0.0, 0.01, (capacity, 2))
+        velocity[rng.random(capacity) < 0.01] = 0.1
+        velocity[rng.random(capacity) < 0.01] = np.nan  # counts as fast
+        previous = position + rng.normal(0.0, 0.01, (capacity, 2))
+        calm = np.where(rng.random(capacity) < 0.95, 60, rng.integers(0, 62, capacity)).astype(np.int32)
+        awake = rng.random(capacity) < 0.7
+        active = rng.random(capacity) < 0.8
+        lo = origin + rng.uniform(-0.5, 1.0, (int(rng.integers(0, 4)), 2)) * [rnx / inv, rny / inv]
+        boxes = np.hstack([lo, lo + rng.uniform(0.0, 0.6, lo.shape)])
+        ours = [a.copy() for a in (position, previous, velocity, calm, awake, active)]
+        theirs = [a.copy() for a in ours]
+        corners = np.tile(origin, capacity)
+        lasts = np.tile(np.array([rnx - 1, rny - 1]), capacity)
+        grids = [np.zeros((rny, rnx), dtype=bool) for _ in range(3)]
+        count = settle(*ours, n, 0.03 ** 2, 60, corners, inv, lasts, boxes, *grids)
+        expected = _settle_by_the_rules(*theirs, n, 0.03 ** 2, 60, origin, inv, rnx, rny, boxes)
+        assert count == expected, trial
+        for name, a, b in zip(("position", "previous", "velocity", "calm", "awake", "active"), ours, theirs):
+            assert np.array_equal(a, b, equal_nan=True), (trial, name)

@@ -24,17 +24,43 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 REGION_CELLS = 4  # neighbour-grid cells per region side (a region is 4 kernel radii wide)
 SLEEP_SECONDS = 0.5  # how long a particle must stay slower than sleep_speed before it may sleep
 
 
-@nb.njit(cache=True)
-def settle(position, previous, velocity, calm, awake, active, count, limit2, sleep_steps, origin_x, origin_y,
-           inv_region, rnx, rny, boxes, restless, awake_region, active_region):
-    """One step's bookkeeping, in one kernel (a kernel's compile has a fixed cost of its own):
+def _regions(points, n, origin, inv_region, last, columns):
+    """The flat region index of the first ``n`` points (rows x, y of ``points``), clamped to the
+    grid; ``origin`` and ``last`` (its corner and its last column and row) are repeated for as many
+    points, so that every operation runs over contiguous numbers. A non-finite coordinate lands in
+    the first column or row, as ``int(floor(nan))`` does in a kernel on this CPU."""
+    q = points[:n].reshape(-1) - origin[:2 * n]
+    q *= inv_region
+    np.floor(q, out=q)
+    with np.errstate(invalid="ignore"):
+        k = q.astype(np.int64)
+    np.maximum(k, 0, out=k)
+    np.minimum(k, last[:2 * n], out=k)
+    region = k[1::2] * columns
+    region += k[0::2]
+    return region
+
+
+def _spread(source, out):
+    """``out`` (both 2-D): every region within one region (the 3 x 3 around it) of a marked one of ``source``."""
+    rows = source.copy()
+    rows[:, 1:] |= source[:, :-1]
+    rows[:, :-1] |= source[:, 1:]
+    out[...] = rows
+    out[1:] |= rows[:-1]
+    out[:-1] |= rows[1:]
+
+
+def settle(position, previous, velocity, calm, awake, active, count, limit2, sleep_steps, origin, inv_region, last,
+           boxes, restless, awake_region, active_region):
+    """One step's bookkeeping, in array operations (it runs once a step, and a kernel's first
+    compile would cost the start-up more than this costs the frames):
 
     1. every particle's calm count, and the regions holding one not yet calm marked restless;
     2. every region a box of ``boxes`` (rows lo_x, lo_y, hi_x, hi_y) overlaps marked restless;
@@ -42,54 +68,33 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
        active ones;
     4. every particle given its region's state; one falling asleep comes to rest.
 
-    Returns how many particles are awake."""
-    for r in range(rnx * rny):
-        restless[r] = False
-    for i in range(count):
-        v2 = velocity[i, 0] * velocity[i, 0] + velocity[i, 1] * velocity[i, 1]
-        if not v2 <= limit2:  # NaN counts as fast
-            calm[i] = 0
-        elif calm[i] < sleep_steps:
-            calm[i] += 1
-        if calm[i] < sleep_steps:
-            rx = min(max(int(math.floor((position[i, 0] - origin_x) * inv_region)), 0), rnx - 1)
-            ry = min(max(int(math.floor((position[i, 1] - origin_y) * inv_region)), 0), rny - 1)
-            restless[ry * rnx + rx] = True
-    for b in range(boxes.shape[0]):
-        ax = min(max(int(math.floor((boxes[b, 0] - origin_x) * inv_region)), 0), rnx - 1)
-        ay = min(max(int(math.floor((boxes[b, 1] - origin_y) * inv_region)), 0), rny - 1)
-        bx = min(max(int(math.floor((boxes[b, 2] - origin_x) * inv_region)), 0), rnx - 1)
-        by = min(max(int(math.floor((boxes[b, 3] - origin_y) * inv_region)), 0), rny - 1)
-        for ry in range(ay, by + 1):
-            for rx in range(ax, bx + 1):
-                restless[ry * rnx + rx] = True
-    for ring in range(2):
-        source = restless if ring == 0 else awake_region
-        out = awake_region if ring == 0 else active_region
-        for ry in range(rny):
-            for rx in range(rnx):
-                hit = False
-                for sy in range(max(ry - 1, 0), min(ry + 2, rny)):
-                    for sx in range(max(rx - 1, 0), min(rx + 2, rnx)):
-                        if source[sy * rnx + sx]:
-                            hit = True
-                out[ry * rnx + rx] = hit
-    total = 0
-    for i in range(count):
-        rx = min(max(int(math.floor((position[i, 0] - origin_x) * inv_region)), 0), rnx - 1)
-        ry = min(max(int(math.floor((position[i, 1] - origin_y) * inv_region)), 0), rny - 1)
-        r = ry * rnx + rx
-        now = awake_region[r]
-        if awake[i] and not now:
-            velocity[i, 0] = 0.0
-            velocity[i, 1] = 0.0
-            previous[i, 0] = position[i, 0]
-            previous[i, 1] = position[i, 1]
-        awake[i] = now
-        active[i] = active_region[r]
-        if now:
-            total += 1
-    return total
+    The regions are 2-D arrays (rows, columns); ``origin`` and ``last`` hold the grid's corner and its
+    last column and row once per particle (see :func:`_regions`). Returns how many particles are
+    awake."""
+    n = count
+    columns = restless.shape[1]
+    v2 = np.square(velocity[:n].reshape(-1))
+    calm_ = calm[:n]
+    calm_ += calm_ < sleep_steps
+    calm_ *= v2[0::2] + v2[1::2] <= limit2  # NaN counts as fast: back to 0
+    region = _regions(position, n, origin, inv_region, last, columns)
+    flat = restless.reshape(-1)
+    flat[:] = np.bincount(region, weights=calm_ < sleep_steps, minlength=flat.size) > 0
+    if len(boxes):
+        lo = _regions(boxes[:, :2], len(boxes), origin, inv_region, last, columns).tolist()
+        hi = _regions(boxes[:, 2:], len(boxes), origin, inv_region, last, columns).tolist()
+        for a, b in zip(lo, hi):
+            restless[a // columns:b // columns + 1, a % columns:b % columns + 1] = True
+    _spread(restless, awake_region)
+    _spread(awake_region, active_region)
+    now = awake_region.reshape(-1)[region]
+    falling = awake[:n] > now
+    if falling.any():
+        velocity[:n][falling] = 0.0
+        previous[:n][falling] = position[:n][falling]
+    awake[:n] = now
+    active[:n] = active_region.reshape(-1)[region]
+    return int(np.count_nonzero(now))
 
 
 class Sleep:
@@ -103,10 +108,10 @@ class Sleep:
         self.inv_region = grid.inv_cell / REGION_CELLS
         self.rnx = max(int(math.ceil(grid.nx / (grid.columns * REGION_CELLS))), 1)  # regions are square
         self.rny = max(int(math.ceil(grid.ny / REGION_CELLS)), 1)
-        size = self.rnx * self.rny
-        self.restless = np.zeros(size, dtype=np.bool_)
-        self.awake_region = np.zeros(size, dtype=np.bool_)
-        self.active_region = np.zeros(size, dtype=np.bool_)
+        self.capacity = -1  # how many particles the repeated corners below are for (none yet)
+        self.restless = np.zeros((self.rny, self.rnx), dtype=np.bool_)
+        self.awake_region = np.zeros((self.rny, self.rnx), dtype=np.bool_)
+        self.active_region = np.zeros((self.rny, self.rnx), dtype=np.bool_)
         self.awake_count = -1  # not counted yet: the first step runs
         self.asleep_steps = 0  # particle-steps spent asleep (for the summary)
 
@@ -117,10 +122,15 @@ class Sleep:
         m = self.margin
         stirred = np.array([(lo_x - m, lo_y - m, hi_x + m, hi_y + m) for lo_x, lo_y, hi_x, hi_y in boxes],
                            dtype=np.float64).reshape(-1, 4)
+        wanted = max(n, len(stirred))
+        if wanted > self.capacity:  # the grid's corner and last region repeated for every point
+            self.capacity = max(wanted, 2 * self.capacity)
+            self.corners = np.tile(np.asarray(self.origin, dtype=np.float64), self.capacity)
+            self.lasts = np.tile(np.array([self.rnx - 1, self.rny - 1], dtype=np.int64), self.capacity)
         self.awake_count = settle(
             particles.position, particles.previous, particles.velocity, particles.calm, particles.awake,
-            particles.active, n, self.limit2, self.sleep_steps, self.origin[0], self.origin[1], self.inv_region,
-            self.rnx, self.rny, stirred, self.restless, self.awake_region, self.active_region,
+            particles.active, n, self.limit2, self.sleep_steps, self.corners, self.inv_region, self.lasts, stirred,
+            self.restless, self.awake_region, self.active_region,
         )
         self.asleep_steps += n - self.awake_count
         return self.awake_count
