@@ -987,29 +987,17 @@ def _compiled_count() -> int:
     return sum(sum(d.stats.cache_misses.values()) for d in _dispatchers())
 
 
-def _compile(solvers, part: str = "all") -> None:
-    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, the helper process's half
-    (``sweep``) or this one's (``rest``). The halves are cut by the compile time they measured, the
-    helper's being the shorter by the time it takes to start:
-
-    - a particle solver's ``sweep`` is the swept clamp, the contact search and the escape count
-      (the scene is built, its particles swept, their contacts found and counted once), which share
-      their distance functions; its ``rest`` the steps (the coupling among them) and the summary;
-    - a grid solver's ``sweep`` is its pressure solve alone, its ``rest`` everything else, the
-      clamp among it.
-
-    The ``rest`` part's scene has no polygon (round bodies, an open world: a closed world's walls
-    are polygons): the same kernel signatures (an empty vertex array has the type of a full one)
-    without the polygons' edge burial, which the ``sweep`` part compiles; both processes had
-    compiled it (1.3 s each)."""
+def _warm_up_level(polygons: bool, closed: bool):
+    """The tiny scene :func:`_compile` runs the kernels on: water, a stream, static shapes, a
+    dynamic and a kinematic body, a drain and a goal. With ``polygons`` the bodies are boxes and a
+    static polygon is among the shapes; without, the bodies are round."""
     from game.level import parse_level
 
-    polygons = part != "rest"
     body = {"kind": "box", "size": [0.06, 0.06]} if polygons else {"kind": "circle", "radius": 0.03}
     blade = {"kind": "box", "size": [0.04, 0.02]} if polygons else {"kind": "circle", "radius": 0.02}
-    level = parse_level({
+    return parse_level({
         "format": "splashbox.level/1",
-        "world": {"size": [0.6, 0.4], "bounds": "closed" if part == "all" else "open"},
+        "world": {"size": [0.6, 0.4], "bounds": "closed" if closed else "open"},
         "fluid": {"spacing": 0.04},
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [0.24, 0.2]},
                      {"kind": "stream", "position": [0.3, 0.3], "direction": [1, 0], "speed": 1.0,
@@ -1024,8 +1012,30 @@ def _compile(solvers, part: str = "all") -> None:
         "zones": [{"kind": "drain", "min": [0.55, 0.0], "max": [0.6, 0.05]},
                   {"kind": "goal", "min": [0.0, 0.0], "max": [0.3, 0.2], "target": 0.5}],
     }, "<warm-up>")
+
+
+def _compile(solvers, part: str = "all") -> None:
+    """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, the helper process's half
+    (``sweep``) or this one's (``rest``). The halves are cut by the compile time they measured, the
+    helper's being the shorter by the time it takes to start:
+
+    - a particle solver's ``sweep`` is the swept clamp, the contact search and the escape count
+      (the scene is built, its particles swept, their contacts found and counted once), which share
+      their distance functions; its ``rest`` the steps (the coupling among them) and the summary;
+    - a grid solver's ``sweep`` is its pressure solve alone, its ``rest`` everything else, the
+      clamp among it.
+
+    Polygons bring a kernel of their own, their edges' burial (run as the scene is built), which
+    calls the distance functions of the clamp. A particle solver's ``sweep`` scene has none (round
+    bodies, an open world: a closed world's walls are polygons; an empty vertex array has the type
+    of a full one, so every other kernel's signature is the same), and its ``rest`` builds a scene
+    with polygons last, by when the other process has left those functions in the cache (both
+    processes had compiled them, 1.3 s each). A grid solver's ``sweep`` builds them, as its
+    ``rest`` is the longer half."""
+    grid_solvers = {s for s in solvers or SOLVERS if getattr(SOLVERS[s], "uses_colliders", False)}
     for solver in solvers or SOLVERS:
-        sim = Simulation(level, solver=solver)
+        polygons = part == "all" or (part == "sweep" and solver in grid_solvers)
+        sim = Simulation(_warm_up_level(polygons, closed=part == "all"), solver=solver)
         if part == "sweep":
             if sim.on_grid:
                 # a grid solver's own kernels are the larger share: its pressure solve here, the rest
@@ -1046,3 +1056,6 @@ def _compile(solvers, part: str = "all") -> None:
             sim.escaped = lambda: 0
         sim.run(2 * sim.dt)
         sim.summary()
+    particle_solvers = [s for s in solvers or SOLVERS if s not in grid_solvers]
+    if part == "rest" and particle_solvers and not grid_solvers:
+        Simulation(_warm_up_level(polygons=True, closed=False), solver=particle_solvers[0])
