@@ -1019,9 +1019,9 @@ def _compile(solvers, part: str = "all") -> None:
     (``sweep``) or this one's (``rest``). The halves are cut by the compile time they measured, the
     helper's being the shorter by the time it takes to start:
 
-    - a particle solver's ``sweep`` is the swept clamp, the contact search and the escape count
-      (the scene is built, its particles swept, their contacts found and counted once), which share
-      their distance functions; its ``rest`` the steps (the coupling among them) and the summary;
+    - a particle solver's ``sweep`` is the swept clamp and the contact search (the scene is built,
+      its particles swept and their contacts found once), which share their distance functions;
+      its ``rest`` the steps (the coupling among them) and the summary;
     - a grid solver's ``sweep`` is its pressure solve alone, its ``rest`` everything else, the
       clamp among it.
 
@@ -1047,13 +1047,12 @@ def _compile(solvers, part: str = "all") -> None:
                 sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                            sim.hit_move)
                 sim._contacts(p.count, sim.body_current)
-                sim.escaped()
             continue
         if part == "rest" and sim.on_grid:
             sim.fluid.solve = lambda *args: None
         elif part == "rest":  # (the coupling runs here: on the rest's empty contacts, with the same types)
             sim._sweep = sim._contacts = lambda *args: None
-            sim.escaped = lambda: 0
+        sim.escaped = lambda: 0  # (no frame needs it: only the summary of a headless run, which compiles it)
         sim.run(2 * sim.dt)
         sim.summary()
     particle_solvers = [s for s in solvers or SOLVERS if s not in grid_solvers]

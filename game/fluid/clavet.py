@@ -262,7 +262,9 @@ def start_substep(start, stop, position, xs, ys, budget, allowance, contact_push
             contact_push[i, k, 1] = 0.0
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FAST)
+# inlined into velocity_passes, its one caller (one compile instead of two), whose fastmath it then
+# takes: the rest of that sequence only copies numbers, which reassociation cannot change
+@nb.njit(cache=True, inline="always")
 def velocity_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, dt, sigma,
                        beta, pair_limit, xsph, new_velocity, awake):
     """The velocity passes in one gather over the velocities the step left: the pairwise
@@ -325,7 +327,7 @@ def velocity_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start,
         new_velocity[i, 1] = vy
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, fastmath=FAST)
 def velocity_passes(start, stop, thread, parts, sync, position, velocity, xs, ys, vxs, vys, particle_cell,
                     cell_start, nx, ny, kernel_radius, dt, sigma, beta, pair_limit, xsph, new_velocity, awake):
     """:func:`velocity_smoothing` as one :func:`~game.threads.cooperate` call: the coordinate and
