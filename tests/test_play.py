@@ -20,7 +20,15 @@ from conftest import run_cli  # noqa: E402
 
 from game.app.campaign import Progress, campaign_paths  # noqa: E402
 from game.app.clock import StepClock  # noqa: E402
-from game.app.loading import LoadingView, Preparation, pending, solver_order  # noqa: E402
+from game.app.loading import (  # noqa: E402
+    DRAW_SECONDS,
+    SOFTWARE_DRAW_SECONDS,
+    LoadingView,
+    Preparation,
+    pending,
+    software_rendered,
+    solver_order,
+)
 from game.app.play_view import WIN_LINGER_SECONDS, PlayView  # noqa: E402
 from game.app.result_view import ResultView  # noqa: E402
 from game.app.select_view import ROW_FILL, ROW_SELECTED, LevelSelectView  # noqa: E402
@@ -345,7 +353,9 @@ def test_the_window_waits_for_the_kernels_then_opens_the_level(window, write_lev
     window.show_view(view)
     frames(view, 3)  # the window is drawn and answers while it waits, a few times a second
     assert window.current_view is view and not opened and asked == [["pbf"]]
-    assert window._draw_rate >= 1.0 / 8.0 > rate
+    # drawn less often where the CPU draws (this machine's llvmpipe): each frame would be taken from the compile
+    expected = SOFTWARE_DRAW_SECONDS if software_rendered(window) else DRAW_SECONDS
+    assert window._draw_rate == max(expected, rate) and window._draw_rate > rate
     assert "compiling" in view.status() and "s so far" in view.status()
     gate.set()
     assert preparation.wait(30)
@@ -353,6 +363,19 @@ def test_the_window_waits_for_the_kernels_then_opens_the_level(window, write_lev
     assert opened and window.current_view is opened[0] and window._draw_rate == rate
     frames(opened[0], 2)
     assert opened[0].sim.step_count > 0
+
+
+def test_a_software_renderer_is_told_from_a_graphics_card():
+    class Window:
+        def __init__(self, renderer):
+            self.ctx = type("Context", (), {"info": type("Info", (), {"RENDERER": renderer})()})()
+
+    assert software_rendered(Window("llvmpipe (LLVM 15.0.6, 256 bits)"))
+    assert software_rendered(Window("Mesa softpipe"))
+    assert not software_rendered(Window("NVIDIA GeForce RTX 3060/PCIe/SSE2"))
+    assert not software_rendered(Window("AMD Radeon Graphics (radeonsi, renoir, LLVM 15.0.7, DRM 3.49)"))
+    assert not software_rendered(object())  # no context to ask: drawn as on a card
+    assert SOFTWARE_DRAW_SECONDS > DRAW_SECONDS
 
 
 def test_a_view_that_needs_one_solver_waits_for_that_one_only(window, write_level):

@@ -20,12 +20,25 @@ from game.app.hud import DIM, FONT, RECORD, TEXT
 from game.render.scene import BACKGROUND
 
 BAR_PX = (360, 6)  # the moving bar under the text: the window is alive while it waits
-# How often the wait is drawn. Without a GPU (Mesa's llvmpipe) one frame of it costs about 30 ms
-# of CPU at 1280 x 720 with 4x MSAA: drawn 60 times a second it would take a core from the compile
-# it waits for; 8 times a second keeps the bar moving for a few per cent.
+# How often the wait is drawn: 8 times a second on a graphics card. A software renderer (Mesa's
+# llvmpipe, where there is no GPU) takes 45-55 ms of CPU for one frame of it at 1280 x 720 with 4x
+# MSAA, which it takes from the compile the window waits for: drawn 8 times a second, 36 % of a
+# core (2.85 s in 8 s); twice a second, 10 % (0.8 s), and the bar still moves.
 DRAW_SECONDS = 1.0 / 8.0
+SOFTWARE_DRAW_SECONDS = 1.0 / 2.0
+SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
+
 BAR_COLOR = (90, 150, 220, 255)
 BAR_TRACK = (40, 44, 50, 255)
+
+
+def software_rendered(window) -> bool:
+    """True when the window's OpenGL is drawn on the CPU (no graphics card)."""
+    try:
+        renderer = str(window.ctx.info.RENDERER).lower()
+    except Exception:  # no context to ask: draw as on a card
+        return False
+    return any(name in renderer for name in SOFTWARE_RENDERERS)
 
 
 _running: list = []  # the preparation started last (views opened later consult it)
@@ -193,7 +206,8 @@ class LoadingView(arcade.View):
     def on_show_view(self) -> None:
         self._draw_rate = getattr(self.window, "_draw_rate", None)
         if self._draw_rate is not None:
-            self.window.set_draw_rate(max(DRAW_SECONDS, self._draw_rate))
+            every = SOFTWARE_DRAW_SECONDS if software_rendered(self.window) else DRAW_SECONDS
+            self.window.set_draw_rate(max(every, self._draw_rate))
 
     def on_hide_view(self) -> None:
         if self._draw_rate is not None:
@@ -211,7 +225,7 @@ class LoadingView(arcade.View):
     def hint(self) -> str:
         """The line under it: why a first start takes longer."""
         if self.failed is None and self.preparation.compiling:
-            return "only on the first start on this machine: about 15 s on 2 cores"
+            return "only on the first start on this machine: 10-20 s on 2 cores"
         return ""
 
     def on_update(self, delta_time: float) -> None:
