@@ -1020,8 +1020,9 @@ def _compile(solvers, part: str = "all") -> None:
     helper's being the shorter by the time it takes to start:
 
     - a particle solver's ``sweep`` is the swept clamp and the contact search (the scene is built,
-      its particles swept and their contacts found once), which share their distance functions;
-      its ``rest`` the steps (the coupling among them) and the summary;
+      its particles swept and their contacts found once), which share their distance functions,
+      and two small kernels the steps come to late; its ``rest`` the steps (the coupling among
+      them) and the summary;
     - a grid solver's ``sweep`` is its pressure solve alone, its ``rest`` everything else, the
       clamp among it.
 
@@ -1043,6 +1044,13 @@ def _compile(solvers, part: str = "all") -> None:
                 f = sim.fluid
                 f.solve(sim.dt, sim.body_inverse, f.no_bodies, f.no_bodies, WATER_DENSITY)
             else:
+                from game.fluid.kernels import density_errors
+
+                # first, two small kernels of the step that the other process comes to late (it then
+                # loads them): the halves even out
+                pair = np.zeros((1, 2))
+                update_velocity(pair, pair, pair, 1, sim.dt)
+                density_errors(np.zeros(1), 1, 1.0, np.ones(1, dtype=np.bool_))
                 p = sim.particles
                 sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                            sim.hit_move)
