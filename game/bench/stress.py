@@ -448,6 +448,7 @@ def run_scene(scene: Scene) -> dict:
     max_speed = 0.0
     first_failure = None  # simulated time of the first step that broke a rule
     energy_times, energies = [], []
+    sim.escaped()  # the escape count's kernel (no frame needs it, the warm-up leaves it) loads before the clock
     start = time.perf_counter()
     for _ in range(steps):
         driver.before_step(sim)
