@@ -47,6 +47,8 @@ def test_bench_perf_writes_its_report(tmp_path):
         assert sorted(row["rounds_ms_per_frame"])[1] == row["ms_per_frame"]
     # a fresh cache compiles the kernels, a filled one serves them
     assert data["startup"]["cold_compiled"] > 0 and data["startup"]["warm_compiled"] == 0
+    # and it left nothing for the level's first second to compile
+    assert data["startup"]["cold_compiled_later"] == 0
     assert data["memory"][0]["particles"] > 0
     table = (folder / "results.md").read_text()
     assert "µs / particle-step" in table and "Skips" in table

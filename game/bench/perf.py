@@ -253,24 +253,30 @@ STARTUP = """
 import json, time
 start = time.perf_counter()
 from game.level import load_level
-from game.sim import Simulation, warm_up
+from game.sim import Simulation, _compiled_count, warm_up
 level = load_level({level!r})
 compiled = warm_up([level.fluid.solver])
+before = _compiled_count()
 sim = Simulation(level)
 for _ in range(2):
     sim.step()
-print(json.dumps({{"seconds": time.perf_counter() - start, "compiled": compiled}}))
+seconds = time.perf_counter() - start
+while sim.time < 1.0:  # the level's first second, untimed: whatever the warm-up left would compile now
+    sim.step()
+print(json.dumps({{"seconds": seconds, "compiled": compiled, "later": _compiled_count() - before}}))
 """
 
 
 def startup(level_path: str) -> dict:
-    """Seconds from a fresh process to the first frame simulated, with an empty and a filled cache."""
+    """Seconds from a fresh process to the first frame simulated, with an empty and a filled cache,
+    and how many kernels the level's first second compiled after the warm-up on the empty one
+    (none should: the warm-up is to leave nothing for the frames)."""
     with tempfile.TemporaryDirectory() as cache:
         env = {"NUMBA_CACHE_DIR": cache}
         cold = _python(STARTUP.format(level=level_path), env)
         warm = _python(STARTUP.format(level=level_path), env)
     return {"cold_seconds": cold["seconds"], "cold_compiled": cold["compiled"], "warm_seconds": warm["seconds"],
-            "warm_compiled": warm["compiled"]}
+            "warm_compiled": warm["compiled"], "cold_compiled_later": cold["later"]}
 
 
 def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVERS) -> list[dict]:
@@ -457,7 +463,8 @@ def write_report(folder: str, data: dict) -> None:
     lines += ["## Memory", "", markdown_table(data["memory"], memory_cols)]
     st = data["startup"]
     lines += ["## Start-up (fresh process to the first frame of 01-vessels)", "",
-              f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled)",
+              f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled; "
+              f"{st['cold_compiled_later']} more in the level's first second)",
               f"- warm cache: {st['warm_seconds']:.1f} s ({st['warm_compiled']} compiled)", ""]
     chart = Chart("ms per frame against particles", "particles", "ms per frame (1/60 s simulated)", logx=True,
                   logy=True)
