@@ -135,10 +135,10 @@ def test_the_sleeping_bookkeeping_follows_its_rules_particle_by_particle():
         boxes = np.hstack([lo, lo + rng.uniform(0.0, 0.6, lo.shape)])
         ours = [a.copy() for a in (position, previous, velocity, calm, awake, active)]
         theirs = [a.copy() for a in ours]
-        corners = np.tile(origin, capacity)
-        lasts = np.tile(np.array([rnx - 1, rny - 1]), capacity)
-        grids = [np.zeros((rny, rnx), dtype=bool) for _ in range(3)]
-        count = settle(*ours, n, 0.03 ** 2, 60, corners, inv, lasts, boxes, *grids)
+        grids = [np.zeros((rny + 1, rnx), dtype=bool), np.zeros((rny, rnx), dtype=bool),
+                 np.zeros((rny, rnx), dtype=bool)]
+        work = np.full((capacity, 2), np.nan)  # scratch: whatever it held is overwritten
+        count = settle(*ours, n, 0.03 ** 2, 60, origin, inv, (rnx - 1, rny - 1), boxes, *grids, work)
         expected = _settle_by_the_rules(*theirs, n, 0.03 ** 2, 60, origin, inv, rnx, rny, boxes)
         assert count == expected, trial
         for name, a, b in zip(("position", "previous", "velocity", "calm", "awake", "active"), ours, theirs):

@@ -30,35 +30,37 @@ REGION_CELLS = 4  # neighbour-grid cells per region side (a region is 4 kernel r
 SLEEP_SECONDS = 0.5  # how long a particle must stay slower than sleep_speed before it may sleep
 
 
-def _regions(points, n, origin, inv_region, last, columns):
-    """The flat region index of the first ``n`` points (rows x, y of ``points``), clamped to the
-    grid; ``origin`` and ``last`` (its corner and its last column and row) are repeated for as many
-    points, so that every operation runs over contiguous numbers. A non-finite coordinate lands in
-    the first column or row, as ``int(floor(nan))`` does in a kernel on this CPU."""
-    q = points[:n].reshape(-1) - origin[:2 * n]
-    q *= inv_region
-    np.floor(q, out=q)
-    with np.errstate(invalid="ignore"):
-        k = q.astype(np.int64)
-    np.maximum(k, 0, out=k)
-    np.minimum(k, last[:2 * n], out=k)
-    region = k[1::2] * columns
-    region += k[0::2]
-    return region
+def _regions(points, origin, inv_region, last, columns, work):
+    """The flat region index of every row (x, y) of ``points``, clamped to the grid (``origin`` its
+    corner, ``last`` its last column and row), computed in ``work`` (a float (len(points), 2)
+    array, overwritten) and returned as a view into it (integers in its first column). The
+    coordinates are finite here: the substeps screened them."""
+    for axis in range(2):
+        np.subtract(points[:, axis], origin[axis], out=work[:, axis])
+    work *= inv_region
+    np.floor(work, out=work)
+    np.fmax(work, 0.0, out=work)
+    for axis in range(2):
+        np.fmin(work[:, axis], float(last[axis]), out=work[:, axis])
+    work[:, 1] *= columns
+    work[:, 1] += work[:, 0]  # the index, exact in floating point: far below 2^53
+    ints = work.view(np.int64)
+    np.copyto(ints[:, 0], work[:, 1], casting="unsafe")
+    return ints[:, 0]
 
 
 def _spread(source, out):
     """``out`` (both 2-D): every region within one region (the 3 x 3 around it) of a marked one of ``source``."""
-    rows = source.copy()
-    rows[:, 1:] |= source[:, :-1]
-    rows[:, :-1] |= source[:, 1:]
-    out[...] = rows
+    out[...] = source
+    out[:, 1:] |= source[:, :-1]
+    out[:, :-1] |= source[:, 1:]
+    rows = out.copy()
     out[1:] |= rows[:-1]
     out[:-1] |= rows[1:]
 
 
 def settle(position, previous, velocity, calm, awake, active, count, limit2, sleep_steps, origin, inv_region, last,
-           boxes, restless, awake_region, active_region):
+           boxes, restless, awake_region, active_region, work):
     """One step's bookkeeping, in array operations (it runs once a step, and a kernel's first
     compile would cost the start-up more than this costs the frames):
 
@@ -68,22 +70,33 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
        active ones;
     4. every particle given its region's state; one falling asleep comes to rest.
 
-    The regions are 2-D arrays (rows, columns); ``origin`` and ``last`` hold the grid's corner and its
-    last column and row once per particle (see :func:`_regions`). Returns how many particles are
-    awake."""
+    The regions are 2-D arrays (rows, columns), ``restless`` with one more row whose first entry
+    takes the calm particles' marks; ``origin`` and ``last`` are the grid's corner and its last
+    column and row. ``work`` is a float (count, 2) array free until the next substep (the grid's
+    scratch): the bookkeeping allocates nothing per particle but a few boolean columns. Returns how
+    many particles are awake."""
     n = count
-    columns = restless.shape[1]
-    v2 = np.square(velocity[:n].reshape(-1))
+    rny, columns = awake_region.shape
+    work = work[:n]
+    np.square(velocity[:n], out=work)
+    np.add(work[:, 0], work[:, 1], out=work[:, 0])
+    slow = work[:, 0] <= limit2  # NaN counts as fast
     calm_ = calm[:n]
     calm_ += calm_ < sleep_steps
-    calm_ *= v2[0::2] + v2[1::2] <= limit2  # NaN counts as fast: back to 0
-    region = _regions(position, n, origin, inv_region, last, columns)
+    calm_ *= slow
+    region = _regions(position[:n], origin, inv_region, last, columns, work)
+    # the regions of particles not yet calm marked restless (the calm ones all mark one spare entry)
+    marks = work.view(np.int64)[:, 1]
+    marks[:] = rny * columns
+    np.copyto(marks, region, where=calm_ < sleep_steps)
     flat = restless.reshape(-1)
-    flat[:] = np.bincount(region, weights=calm_ < sleep_steps, minlength=flat.size) > 0
+    flat[:] = False
+    flat[marks] = True
+    restless = restless[:rny]
     if len(boxes):
-        lo = _regions(boxes[:, :2], len(boxes), origin, inv_region, last, columns).tolist()
-        hi = _regions(boxes[:, 2:], len(boxes), origin, inv_region, last, columns).tolist()
-        for a, b in zip(lo, hi):
+        corners = np.empty((2 * len(boxes), 2))
+        spans = _regions(boxes.reshape(-1, 2), origin, inv_region, last, columns, corners).tolist()
+        for a, b in zip(spans[0::2], spans[1::2]):
             restless[a // columns:b // columns + 1, a % columns:b % columns + 1] = True
     _spread(restless, awake_region)
     _spread(awake_region, active_region)
@@ -93,7 +106,7 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
         velocity[:n][falling] = 0.0
         previous[:n][falling] = position[:n][falling]
     awake[:n] = now
-    active[:n] = active_region.reshape(-1)[region]
+    np.take(active_region.reshape(-1), region, out=active[:n])
     return int(np.count_nonzero(now))
 
 
@@ -108,8 +121,9 @@ class Sleep:
         self.inv_region = grid.inv_cell / REGION_CELLS
         self.rnx = max(int(math.ceil(grid.nx / (grid.columns * REGION_CELLS))), 1)  # regions are square
         self.rny = max(int(math.ceil(grid.ny / REGION_CELLS)), 1)
-        self.capacity = -1  # how many particles the repeated corners below are for (none yet)
-        self.restless = np.zeros((self.rny, self.rnx), dtype=np.bool_)
+        self.grid = grid  # whose scratch the bookkeeping works in, after the step
+        self.last = (self.rnx - 1, self.rny - 1)
+        self.restless = np.zeros((self.rny + 1, self.rnx), dtype=np.bool_)  # (a spare row: see settle)
         self.awake_region = np.zeros((self.rny, self.rnx), dtype=np.bool_)
         self.active_region = np.zeros((self.rny, self.rnx), dtype=np.bool_)
         self.awake_count = -1  # not counted yet: the first step runs
@@ -122,15 +136,10 @@ class Sleep:
         m = self.margin
         stirred = np.array([(lo_x - m, lo_y - m, hi_x + m, hi_y + m) for lo_x, lo_y, hi_x, hi_y in boxes],
                            dtype=np.float64).reshape(-1, 4)
-        wanted = max(n, len(stirred))
-        if wanted > self.capacity:  # the grid's corner and last region repeated for every point
-            self.capacity = max(wanted, 2 * self.capacity)
-            self.corners = np.tile(np.asarray(self.origin, dtype=np.float64), self.capacity)
-            self.lasts = np.tile(np.array([self.rnx - 1, self.rny - 1], dtype=np.int64), self.capacity)
         self.awake_count = settle(
             particles.position, particles.previous, particles.velocity, particles.calm, particles.awake,
-            particles.active, n, self.limit2, self.sleep_steps, self.corners, self.inv_region, self.lasts, stirred,
-            self.restless, self.awake_region, self.active_region,
+            particles.active, n, self.limit2, self.sleep_steps, self.origin, self.inv_region, self.last, stirred,
+            self.restless, self.awake_region, self.active_region, self.grid.rows(particles.capacity),
         )
         self.asleep_steps += n - self.awake_count
         return self.awake_count
