@@ -215,16 +215,32 @@ def _spawn(parts: int) -> None:
         _workers.append(_Worker(f"splashbox-kernel-{len(_workers) + 1}"))
 
 
+_local = threading.local()
+
+
+def _own_sync() -> np.ndarray:
+    """The calling thread's own rendezvous counters, for the cooperate calls it runs alone."""
+    sync = getattr(_local, "sync", None)
+    if sync is None:
+        sync = _local.sync = np.zeros(ABORT + _LINE, dtype=np.int64)
+    return sync
+
+
 def cooperate(kernel, count: int, *args) -> None:
     """``kernel(start, stop, thread, parts, sync, *args)`` on every thread at once, one contiguous
     range of ``[0, count)`` each (as :func:`split` cuts it); the kernel's passes meet at
     ``rendezvous(sync, thread, parts)`` and return when it says a thread failed."""
     parts = min(_threads if count >= MIN_SPLIT else 1, _MAX_THREADS)
+    if parts == 1:
+        # alone, on counters of its own and without the lock: a first call, numba compiling the
+        # kernel for seconds, then holds up no other thread's kernels (a warm-up's on a thread of
+        # its own would otherwise stop the game's frames for as long)
+        sync = _own_sync()
+        sync[:] = 0
+        kernel(0, count, 0, 1, sync, *args)
+        return
     with _lock:
         _sync[:] = 0
-        if parts == 1:
-            kernel(0, count, 0, 1, _sync, *args)
-            return
         _spawn(parts)
         cuts = ranges(count, parts)
         for thread, (worker, (lo, hi)) in enumerate(zip(_workers, cuts[1:]), start=1):

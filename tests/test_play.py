@@ -378,6 +378,19 @@ def test_a_software_renderer_is_told_from_a_graphics_card():
     assert SOFTWARE_DRAW_SECONDS > DRAW_SECONDS
 
 
+def test_the_solvers_after_the_first_compile_in_helper_processes_only(monkeypatch):
+    """The first solver's compile shares this process (the window only shows the wait); the next
+    ones run while the window is in use, so they are left to helper processes."""
+    import game.sim
+
+    asked = []
+    monkeypatch.setattr(game.sim, "warm_up", lambda solvers, notice=None, elsewhere=False: asked.append(
+        (solvers, elsewhere)))
+    preparation = Preparation(["pbf", "clavet", "flip"])
+    assert preparation.wait(30)
+    assert asked == [(["pbf"], False), (["clavet"], True), (["flip"], True)]
+
+
 def test_a_view_that_needs_one_solver_waits_for_that_one_only(window, write_level):
     second = threading.Event()
     calls = []

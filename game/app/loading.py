@@ -72,7 +72,8 @@ class Preparation:
     with ``elsewhere`` its compile runs in helper processes only, leaving this process's
     interpreter to the window: an editor being used while it compiles then stalls for 0.2 s at
     worst instead of 1.2 s, but the compile takes 1-4 s longer, so ``play``, whose window only
-    shows the wait, compiles in this process as well).
+    shows the wait, compiles its first solver in this process as well; the solvers after it, which
+    compile while the window is in use, always go to helper processes).
 
     ``solvers`` is None (every solver, in one call) or a list, warmed one after another in its
     order: ``ready`` holds those done, so a view that needs one solver waits for that one only
@@ -85,7 +86,11 @@ class Preparation:
             from game.sim import warm_up
 
             def warm(solvers, notice):
-                return warm_up(solvers, notice=notice, elsewhere=elsewhere)
+                # the solvers after the first one compile in helper processes only: by then the
+                # window is in use (the list, a level), and a compile on a thread of this process
+                # holds the interpreter for up to a second at a time (LLVM's calls), which the
+                # frames would wait for
+                return warm_up(solvers, notice=notice, elsewhere=elsewhere or bool(self.ready))
         self.solvers = list(solvers) if solvers is not None else None
         self.ready: set[str] = set()
         self.started = time.perf_counter()
