@@ -902,8 +902,7 @@ def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
         cold = _cache_is_cold()
         # the helper's half of a grid solver is its pressure solve, not the clamp: with the clamp in
         # the cache already (another solver's levels compiled it) the halves still pay
-        halves = cold or any(getattr(SOLVERS[s], "uses_colliders", False) and _cache_is_cold([s])
-                             for s in solvers or SOLVERS)
+        halves = cold or any(_on_grid(s) and _cache_is_cold([s]) for s in solvers or SOLVERS)
         if elsewhere and (cold or _cache_is_cold(solvers or SOLVERS)):
             # both parts in helper processes (one process with one thread: the whole compile in one),
             # or everything in one when neither half is worth a process of its own
@@ -930,6 +929,11 @@ def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:
     if notice and told.is_set():
         notice(f"compiled {compiled} kernels in {time.perf_counter() - start:.0f} s (cached for the next start)")
     return compiled
+
+
+def _on_grid(solver: str) -> bool:
+    """Whether the solver named ``solver`` works on a grid (its colliders are the grid's faces)."""
+    return getattr(SOLVERS[solver], "uses_colliders", False)
 
 
 def _cache_is_cold(solvers=None) -> bool:
@@ -1033,7 +1037,7 @@ def _compile(solvers, part: str = "all") -> None:
     with polygons last, by when the other process has left those functions in the cache (both
     processes had compiled them, 1.3 s each). A grid solver's ``sweep`` builds them, as its
     ``rest`` is the longer half."""
-    grid_solvers = {s for s in solvers or SOLVERS if getattr(SOLVERS[s], "uses_colliders", False)}
+    grid_solvers = {s for s in solvers or SOLVERS if _on_grid(s)}
     for solver in solvers or SOLVERS:
         polygons = part == "all" or (part == "sweep" and solver in grid_solvers)
         sim = Simulation(_warm_up_level(polygons, closed=part == "all"), solver=solver)
