@@ -35,7 +35,7 @@ import numba as nb
 import numpy as np
 
 import game.jit  # noqa: F401  (numba's compile, faster: before any kernel compiles)
-from game.fluid.boundary import Contacts
+from game.fluid.boundary import MAX_CONTACTS, Contacts
 from game.fluid.clavet import ClavetSolver, relaxation_passes
 from game.fluid.flip import FlipSolver
 from game.fluid.flip import project as pressure_solve
@@ -183,7 +183,7 @@ def count_in_rect(position, count, lo_x, lo_y, hi_x, hi_y):
 
 
 @nb.njit(cache=True)
-def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contact_push, contact_point,
+def body_impulses(count, particle_mass, dt, contact_span, contact_owner, contact_push, contact_point,
                   shape_body, hit_body, hit_move, position, body_center, impulse, keep):
     """Sum, in particle order, what the fluid gave each moving body this substep (step 9).
 
@@ -198,14 +198,14 @@ def body_impulses(count, particle_mass, dt, contact_count, contact_owner, contac
     """
     scale = particle_mass / dt
     for i in range(count):
-        for k in range(contact_count[i]):
-            q = shape_body[contact_owner[i, k]]
+        for slot in range(contact_span[i, 0], contact_span[i, 1]):
+            q = shape_body[contact_owner[slot]]
             if q < 0:
                 continue
-            jx = -scale * contact_push[i, k, 0]
-            jy = -scale * contact_push[i, k, 1]
-            rx = contact_point[i, k, 0] - body_center[q, 0]
-            ry = contact_point[i, k, 1] - body_center[q, 1]
+            jx = -scale * contact_push[slot, 0]
+            jy = -scale * contact_push[slot, 1]
+            rx = contact_point[slot, 0] - body_center[q, 0]
+            ry = contact_point[slot, 1] - body_center[q, 1]
             if not (np.isfinite(jx) and np.isfinite(jy) and np.isfinite(rx) and np.isfinite(ry)):
                 continue
             impulse[q, 0] += jx
@@ -341,8 +341,14 @@ class Simulation:
 
     def _work(self, capacity: int) -> None:
         self.keep = np.ones(capacity, dtype=np.bool_)
-        self.hit_body = np.full(capacity, -1, dtype=np.int32)
-        self.hit_move = np.zeros((capacity, 2))
+        # the clamp's record of the bodies it stopped particles on, for the coupling: none without
+        # bodies or with a grid solver (its pressure couples them). A particle solver lends its
+        # relaxation's columns: the clamp writes them after the relaxation, the coupling reads them
+        # before the next one
+        records = capacity if self.has_bodies and not self.on_grid else 0
+        self.hit_body = np.full(records, -1, dtype=np.int32)
+        spare = getattr(self.fluid, "spare_rows", None)
+        self.hit_move = spare(records) if spare is not None and records else np.zeros((records, 2))
 
     def _contact_capacity(self) -> int:
         """The wall contacts' slots: one per particle, none for a grid solver (it has no pairs with
@@ -351,7 +357,7 @@ class Simulation:
 
     def _ensure_capacity(self) -> None:
         if len(self.keep) < self.particles.capacity:
-            self.contacts = Contacts(self._contact_capacity())
+            self.contacts = Contacts(self._contact_capacity(), self.contacts.slots)
             self._work(self.particles.capacity)
 
     # -- inputs -------------------------------------------------------------------------------
@@ -630,18 +636,22 @@ class Simulation:
         """Every particle's nearest surfaces within the kernel radius (step 5)."""
         c = self.colliders
         contacts = self.contacts
-        split(
-            find_contacts, n, self.particles.position, self.kernel_radius, c.kind, c.radius, c.a, c.b, c.vertices,
-            c.vertex_start, c.vertex_count, c.outer, c.body, c.group, c.cell_start, c.cell_shapes, c.origin[0],
-            c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, current,
-            contacts.count, contacts.distance, contacts.normal, contacts.owner, contacts.point,
-        )
+        while True:
+            contacts.overflow[0] = 0
+            split(
+                find_contacts, n, n, self.particles.position, self.kernel_radius, c.kind, c.radius, c.a, c.b,
+                c.vertices, c.vertex_start, c.vertex_count, c.outer, c.body, c.group, c.cell_start, c.cell_shapes,
+                c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, current, MAX_CONTACTS,
+                contacts.span, contacts.distance, contacts.normal, contacts.owner, contacts.point, contacts.overflow,
+            )
+            if not contacts.overflow[0] or not contacts.grow():
+                return
 
     def _couple(self, n: int, dt: float, current: np.ndarray, keep: np.ndarray) -> None:
         """What the fluid gave each moving body this substep, summed into ``impulse`` (step 9)."""
         contacts = self.contacts
         body_impulses(
-            n, self.particle_mass, dt, contacts.count, contacts.owner, contacts.push, contacts.point,
+            n, self.particle_mass, dt, contacts.span, contacts.owner, contacts.push, contacts.point,
             self.colliders.body, self.hit_body, self.hit_move, self.particles.position, current, self.impulse, keep,
         )
 

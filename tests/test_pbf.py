@@ -56,7 +56,7 @@ def test_the_position_correction_conserves_momentum():
     ys = np.ascontiguousarray(particles.position[:n, 1])
     displacement_pass(
         0, n, xs, ys, particles.ids, grid.particle_cell, grid.cell_start, grid.nx, grid.ny,
-        solver.kernel_radius, solver.scale, step, 0.0, 4, solver.inv_w_dq, contacts.count, contacts.distance,
+        solver.kernel_radius, solver.scale, step, 0.0, 4, solver.inv_w_dq, contacts.span, contacts.distance,
         contacts.normal, solver.table, moves, contacts.push, awake, 1.0, np.full(n, 1.0),
     )
     moves = moves[:n]

@@ -93,29 +93,52 @@ MAX_CONTACTS = 3
 
 
 class Contacts:
-    """Per-particle wall contacts within one kernel radius, filled by the physics side.
+    """Wall contacts within one kernel radius, filled by the physics side.
 
-    For particle ``i``: ``count[i]`` contacts, each with the distance from the particle to
-    the solid's surface, the surface normal pointing out of the solid, the surface point the
-    normal starts from (where a push acts on a body), and the owner (the shape's index, see
-    :mod:`game.physics.colliders`). ``push``
-    is what the solver writes back: the displacement each contact gave the particle this
-    step, from which the coupling derives the impulse on a moving body.
+    Particle ``i``'s contacts are the slots ``span[i, 0]`` to ``span[i, 1]`` (at most
+    ``MAX_CONTACTS``), each with the distance from the particle to the solid's surface, the surface
+    normal pointing out of the solid, the surface point the normal starts from (where a push acts
+    on a body), and the owner (the shape's index, see :mod:`game.physics.colliders`). ``push`` is
+    what the solver writes back: the displacement each contact gave the particle this step, from
+    which the coupling derives the impulse on a moving body.
+
+    Most particles touch no wall, so the slots are a shared store, not ``MAX_CONTACTS`` per
+    particle: each thread of the search fills its share of the store in particle order, and a
+    search that runs out of room says so (``overflow``); the store then grows and the search runs
+    again (``grow``). A particle's contacts, and so every result, do not depend on where its slots are.
     """
 
-    def __init__(self, capacity: int):
+    def __init__(self, capacity: int, slots: int = 0):
         self.capacity = 0
-        self.reserve(capacity)
+        self.slots = 0
+        self.overflow = np.zeros(1, dtype=np.int32)
+        self.reserve(capacity, slots)
 
-    def reserve(self, capacity: int) -> None:
-        if capacity <= self.capacity:
+    def reserve(self, capacity: int, slots: int = 0) -> None:
+        """Room for ``capacity`` particles and at least ``slots`` contacts (by default half a slot a particle)."""
+        if capacity > self.capacity:
+            self.capacity = capacity
+            self.span = np.zeros((capacity, 2), dtype=np.int32)
+        slots = max(slots, capacity // 2, 4 * MAX_CONTACTS)
+        if slots <= self.slots:
             return
-        self.capacity = capacity
+        self.slots = slots
         # single precision: a contact is within one kernel radius, so 7 digits resolve it to well
-        # under a micrometre, and the store is half the size (it is the largest per-particle one)
-        self.count = np.zeros(capacity, dtype=np.int32)
-        self.distance = np.zeros((capacity, MAX_CONTACTS), dtype=np.float32)
-        self.normal = np.zeros((capacity, MAX_CONTACTS, 2), dtype=np.float32)
-        self.owner = np.zeros((capacity, MAX_CONTACTS), dtype=np.int32)
-        self.point = np.zeros((capacity, MAX_CONTACTS, 2), dtype=np.float32)
-        self.push = np.zeros((capacity, MAX_CONTACTS, 2), dtype=np.float32)
+        # under a micrometre, and the store is half the size
+        self.distance = np.zeros(slots, dtype=np.float32)
+        self.normal = np.zeros((slots, 2), dtype=np.float32)
+        self.owner = np.zeros(slots, dtype=np.int32)
+        self.point = np.zeros((slots, 2), dtype=np.float32)
+        self.push = np.zeros((slots, 2), dtype=np.float32)
+
+    def grow(self) -> bool:
+        """Twice the slots, up to ``MAX_CONTACTS`` for each particle and 64 more (after a search that
+        overflowed; with that many no range of a 192th of the particles or more can run out).
+        False if it is there already."""
+        before = self.slots
+        self.reserve(self.capacity, min(2 * self.slots, MAX_CONTACTS * (self.capacity + 64)))
+        return self.slots > before
+
+    def count(self, n: int) -> np.ndarray:
+        """How many contacts each of the first ``n`` particles has."""
+        return self.span[:n, 1] - self.span[:n, 0]

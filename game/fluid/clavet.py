@@ -80,7 +80,7 @@ def update_pressure(i, rho, rho_near, response, dt2, rest_density, rest_near_den
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
 def compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
-                      contact_count, contact_distance, contact_normal, table,
+                      contact_span, contact_distance, contact_normal, table,
                       density, active, rest_density, dt2, rest_near_density, relaxation, near_stiffness,
                       pressure, pressure_step, near_pressure):
     """Density, near density and the relaxation's diagonal response of every active particle
@@ -120,14 +120,14 @@ def compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, ke
                 scale = w / max(r, COINCIDENT)
                 sx += scale * rx
                 sy += scale * ry
-        for k in range(contact_count[i]):
-            d = contact_distance[i, k]
+        for slot in range(contact_span[i, 0], contact_span[i, 1]):
+            d = contact_distance[slot]
             rho += wall_lookup(table, d, h, DENSITY)
             rho_near += wall_lookup(table, d, h, NEAR_DENSITY)
             push = wall_lookup(table, d, h, PUSH)
             # ghosts lie behind the wall: their (1 - q) r sum points into the solid
-            sx -= push * contact_normal[i, k, 0]
-            sy -= push * contact_normal[i, k, 1]
+            sx -= push * contact_normal[slot, 0]
+            sy -= push * contact_normal[slot, 1]
         density[i] = rho
         # d rho_i / d P_i = -(dt^2 / h)(rho_i + |S_i|^2); dt^2 is applied in update_pressure
         response = (rho + sx * sx + sy * sy) / h
@@ -170,7 +170,7 @@ def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_r
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
 def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt,
-                    pressure_step, near_pressure, contact_count, contact_distance, contact_normal,
+                    pressure_step, near_pressure, contact_span, contact_distance, contact_normal,
                     table, displacement, contact_push, awake, max_move, budget):
     """The gathered displacement of every particle (eq. 6): pairs, then walls.
 
@@ -210,24 +210,24 @@ def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny,
             if close > 1:
                 dx, dy_ = coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, h, half_dt2,
                                            pressure_step, near_pressure)
-            for k in range(contact_count[i]):
-                magnitude = wall_push(table, contact_distance[i, k], h, half_dt2, pi, ni)
-                dx += magnitude * contact_normal[i, k, 0]
-                dy_ += magnitude * contact_normal[i, k, 1]
+            for slot in range(contact_span[i, 0], contact_span[i, 1]):
+                magnitude = wall_push(table, contact_distance[slot], h, half_dt2, pi, ni)
+                dx += magnitude * contact_normal[slot, 0]
+                dy_ += magnitude * contact_normal[slot, 1]
         dx, dy_, scale = capped_move(dx, dy_, max_move, budget, i)
         if awake[i]:
             # what each wall gave this pass, scaled like the move it is part of
-            for k in range(contact_count[i]):
-                magnitude = scale * wall_push(table, contact_distance[i, k], h, half_dt2,
+            for slot in range(contact_span[i, 0], contact_span[i, 1]):
+                magnitude = scale * wall_push(table, contact_distance[slot], h, half_dt2,
                                               pressure_step[i], near_pressure[i])
-                contact_push[i, k, 0] += magnitude * contact_normal[i, k, 0]
-                contact_push[i, k, 1] += magnitude * contact_normal[i, k, 1]
+                contact_push[slot, 0] += magnitude * contact_normal[slot, 0]
+                contact_push[slot, 1] += magnitude * contact_normal[slot, 1]
         displacement[i, 0] = dx
         displacement[i, 1] = dy_
 
 
 @nb.njit(cache=True, inline="always")
-def apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys):
+def apply_moves(start, stop, position, displacement, contact_span, contact_distance, contact_normal, xs, ys):
     """Move every particle of the range by its displacement; its contacts follow by their normal
     (linearised) and its coordinate columns are refreshed."""
     for i in range(start, stop):
@@ -237,8 +237,8 @@ def apply_moves(start, stop, position, displacement, contact_count, contact_dist
         position[i, 1] += dy
         xs[i] = position[i, 0]
         ys[i] = position[i, 1]
-        for k in range(contact_count[i]):
-            contact_distance[i, k] += dx * contact_normal[i, k, 0] + dy * contact_normal[i, k, 1]
+        for slot in range(contact_span[i, 0], contact_span[i, 1]):
+            contact_distance[slot] += dx * contact_normal[slot, 0] + dy * contact_normal[slot, 1]
 
 
 @nb.njit(cache=True, inline="always")
@@ -251,15 +251,15 @@ def columns(start, stop, pairs, first, second):
 
 
 @nb.njit(cache=True, inline="always")
-def start_substep(start, stop, position, xs, ys, budget, allowance, contact_push):
+def start_substep(start, stop, position, xs, ys, budget, allowance, contact_span, contact_push):
     """A relaxation's first touch of its range: coordinate columns, each particle's move budget
     for the substep, no wall push yet."""
     columns(start, stop, position, xs, ys)
     for i in range(start, stop):
         budget[i] = allowance
-        for k in range(contact_push.shape[1]):
-            contact_push[i, k, 0] = 0.0
-            contact_push[i, k, 1] = 0.0
+        for slot in range(contact_span[i, 0], contact_span[i, 1]):
+            contact_push[slot, 0] = 0.0
+            contact_push[slot, 1] = 0.0
 
 
 # inlined into velocity_passes, its one caller (one compile instead of two), whose fastmath it then
@@ -371,7 +371,7 @@ def mean_compression(density, count, rest_density):
 
 @nb.njit(cache=True, nogil=True)
 def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys, ids, particle_cell, cell_start, nx,
-                      ny, kernel_radius, dt, contact_count, contact_distance, contact_normal, table, density, active,
+                      ny, kernel_radius, dt, contact_span, contact_distance, contact_normal, table, density, active,
                       awake, rest_density, rest_near_density, relaxation, near_stiffness, memory, iterations,
                       min_iterations, tolerance, carried, total, pressure_step, near_pressure, displacement,
                       contact_push, max_move, budget, done):
@@ -379,7 +379,7 @@ def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys,
     call: the warm start by the carried pressure (``memory`` > 0), then up to ``iterations``
     passes of densities and displacements, each thread over its range, meeting between passes.
     ``done[0]`` receives the number of passes made."""
-    start_substep(start, stop, position, xs, ys, budget, CORRECTION_SPEED * dt, contact_push)
+    start_substep(start, stop, position, xs, ys, budget, CORRECTION_SPEED * dt, contact_span, contact_push)
     for i in range(start, stop):
         # without memory the step starts from no pressure (the published method)
         total[i] = carried[i] if memory > 0.0 else 0.0
@@ -393,7 +393,7 @@ def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys,
     for iteration in range(-1 if memory > 0.0 else 0, iterations):
         moved = carried
         if iteration >= 0:
-            compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
+            compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_span,
                               contact_distance, contact_normal, table, density, active, rest_density, dt * dt,
                               rest_near_density, relaxation, near_stiffness, total, pressure_step, near_pressure)
             if rendezvous(sync, thread, parts):
@@ -405,11 +405,11 @@ def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys,
                     break
             moved = pressure_step
         relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt, moved,
-                        near_pressure, contact_count, contact_distance, contact_normal, table, displacement,
+                        near_pressure, contact_span, contact_distance, contact_normal, table, displacement,
                         contact_push, awake, max_move, budget)
         if rendezvous(sync, thread, parts):
             return
-        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
+        apply_moves(start, stop, position, displacement, contact_span, contact_distance, contact_normal, xs, ys)
         if rendezvous(sync, thread, parts):
             return
     # the carried pressure follows the solved one slowly (an integral term: a deep column
@@ -421,7 +421,25 @@ def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys,
         done[0] = passes
 
 
-class ClavetSolver:
+class RelaxationColumns:
+    """A relaxation's work columns in one buffer: the coordinates (``xs``, ``ys``, which the
+    velocity passes fill again), each particle's move budget and its density. The last two are set
+    afresh by every relaxation and read by nothing after it (the errors are summed at its end), so
+    between one relaxation and the next their rows are lent to the step (``spare_rows``: the
+    clamp's record of what it took off each move, which the coupling reads): 16 bytes a particle
+    fewer."""
+
+    def _columns(self, capacity: int) -> None:
+        self._column_buffer = np.zeros(4 * capacity)
+        self.xs, self.ys, self.budget, self.density = self._column_buffer.reshape(4, capacity)
+
+    def spare_rows(self, capacity: int) -> np.ndarray:
+        """A (capacity, 2) float buffer whose contents the next relaxation overwrites."""
+        self._reserve(capacity)
+        return self._column_buffer[2 * self.capacity:2 * self.capacity + 2 * capacity].reshape(capacity, 2)
+
+
+class ClavetSolver(RelaxationColumns):
     """Clavet double density relaxation for particles of the given spacing.
 
     ``params`` are the resolved values of :data:`game.fluid.presets.SOLVER_PARAMETERS["clavet"]`.
@@ -458,13 +476,10 @@ class ClavetSolver:
         if capacity <= self.capacity:
             return
         self.capacity = capacity
-        self.density = np.zeros(capacity)
         self.total_pressure = np.zeros(capacity)
         self.pressure_step = np.zeros(capacity)
         self.near_pressure = np.zeros(capacity)
-        self.budget = np.zeros(capacity)  # how far the passes may still move a particle this substep
-        self.xs = np.zeros(capacity)
-        self.ys = np.zeros(capacity)
+        self._columns(capacity)  # xs, ys, densities and how far the passes may still move a particle
         # the velocity columns of the viscosity pass reuse two arrays the relaxation fills afresh
         self.vxs = self.pressure_step
         self.vys = self.near_pressure
@@ -484,7 +499,7 @@ class ClavetSolver:
         self.max_move = 0.25 * self.kernel_radius
         cooperate(
             relaxation_passes, n, n, particles.position, self.xs, self.ys, particles.ids, g.particle_cell,
-            g.cell_start, g.nx, g.ny, self.kernel_radius, dt, contacts.count, contacts.distance, contacts.normal,
+            g.cell_start, g.nx, g.ny, self.kernel_radius, dt, contacts.span, contacts.distance, contacts.normal,
             self.table, self.density, active, awake, self.rest_density, self.rest_near_density,
             self.params["relaxation"], self.params["near_stiffness"], self.params["pressure_memory"], self.iterations,
             self.min_iterations, self.tolerance, particles.pressure, self.total_pressure, self.pressure_step,

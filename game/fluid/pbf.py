@@ -38,7 +38,7 @@ import numba as nb
 import numpy as np
 
 from game.fluid.boundary import DENSITY, PUSH, lattice_density, wall_lookup, wall_table
-from game.fluid.clavet import apply_moves, smooth_velocities, start_substep
+from game.fluid.clavet import RelaxationColumns, apply_moves, smooth_velocities, start_substep
 from game.fluid.kernels import (
     COINCIDENT,
     CORRECTION_SPEED,
@@ -57,7 +57,7 @@ MIN_DENOMINATOR = 0.25
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
 def constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
-                    contact_count, contact_distance, contact_normal, table, rest_density, softness,
+                    contact_span, contact_distance, contact_normal, table, rest_density, softness,
                     min_denominator, relaxation, weight, multiplier, step, density, awake, active):
     """Density, constraint and multiplier update of every particle (eq. 1, 11).
 
@@ -94,13 +94,13 @@ def constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kern
                 along = w / max(r, COINCIDENT)  # zero for the particle itself
                 sx += along * rx
                 sy += along * ry
-        for k in range(contact_count[i]):
-            d = contact_distance[i, k]
+        for slot in range(contact_span[i, 0], contact_span[i, 1]):
+            d = contact_distance[slot]
             rho += wall_lookup(table, d, h, DENSITY)
             push = wall_lookup(table, d, h, PUSH)
             # the ghosts lie behind the wall: their (1 - q) u sum points into the solid
-            sx -= push * contact_normal[i, k, 0]
-            sy -= push * contact_normal[i, k, 1]
+            sx -= push * contact_normal[slot, 0]
+            sy -= push * contact_normal[slot, 1]
         density[i] = rho
         if not awake[i]:
             step[i] = 0.0
@@ -159,7 +159,7 @@ def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, ker
 
 @nb.njit(cache=True, nogil=True, fastmath=FAST)
 def displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale,
-                      step, scorr_k, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal,
+                      step, scorr_k, scorr_n, inv_w_dq, contact_span, contact_distance, contact_normal,
                       table, displacement, contact_push, awake, max_move, budget):
     """The gathered position correction of every particle (eq. 12): pairs, then walls.
 
@@ -198,16 +198,16 @@ def displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, n
             if close > 1:
                 dx, dy_ = coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, h, scale, step,
                                                 scorr_k, scorr_n, inv_w_dq)
-            for k in range(contact_count[i]):
-                magnitude = -scale * li * wall_lookup(table, contact_distance[i, k], h, PUSH)
-                dx += magnitude * contact_normal[i, k, 0]
-                dy_ += magnitude * contact_normal[i, k, 1]
+            for slot in range(contact_span[i, 0], contact_span[i, 1]):
+                magnitude = -scale * li * wall_lookup(table, contact_distance[slot], h, PUSH)
+                dx += magnitude * contact_normal[slot, 0]
+                dy_ += magnitude * contact_normal[slot, 1]
         dx, dy_, shorten = capped_move(dx, dy_, max_move, budget, i)
         if awake[i]:
-            for k in range(contact_count[i]):
-                magnitude = -shorten * scale * li * wall_lookup(table, contact_distance[i, k], h, PUSH)
-                contact_push[i, k, 0] += magnitude * contact_normal[i, k, 0]
-                contact_push[i, k, 1] += magnitude * contact_normal[i, k, 1]
+            for slot in range(contact_span[i, 0], contact_span[i, 1]):
+                magnitude = -shorten * scale * li * wall_lookup(table, contact_distance[slot], h, PUSH)
+                contact_push[slot, 0] += magnitude * contact_normal[slot, 0]
+                contact_push[slot, 1] += magnitude * contact_normal[slot, 1]
         displacement[i, 0] = dx
         displacement[i, 1] = dy_
 
@@ -294,7 +294,7 @@ def vorticity_confinement(start, stop, position, velocity, particle_cell, cell_s
 
 @nb.njit(cache=True, nogil=True)
 def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, particle_cell, cell_start, nx, ny,
-                      kernel_radius, dt, contact_count, contact_distance, contact_normal, table, rest_density,
+                      kernel_radius, dt, contact_span, contact_distance, contact_normal, table, rest_density,
                       softness, min_denominator, relaxation, chebyshev, iterations, warm_start, scale, scorr_k,
                       scorr_n, inv_w_dq, carried, multiplier, step, density, awake, active, displacement,
                       contact_push, max_move, budget):
@@ -302,7 +302,7 @@ def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, p
     :func:`~game.threads.cooperate` call: the warm start by the carried multipliers, then
     ``iterations`` constraint and displacement passes, each thread over its range, meeting
     between passes."""
-    start_substep(start, stop, position, xs, ys, budget, CORRECTION_SPEED * dt, contact_push)
+    start_substep(start, stop, position, xs, ys, budget, CORRECTION_SPEED * dt, contact_span, contact_push)
     for i in range(start, stop):
         multiplier[i] = warm_start * carried[i] if warm_start > 0.0 else 0.0
         step[i] = 0.0
@@ -321,7 +321,7 @@ def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, p
                 weight = 2.0 / (2.0 - rho2)
             elif iteration > 1:
                 weight = 4.0 / (4.0 - rho2 * weight)
-            constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_count,
+            constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius, contact_span,
                             contact_distance, contact_normal, table, rest_density, softness, min_denominator,
                             relaxation, weight, multiplier, step, density, awake, active)
             if rendezvous(sync, thread, parts):
@@ -329,11 +329,11 @@ def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, p
             moved = step
             pressure = scorr_k
         displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale, moved,
-                          pressure, scorr_n, inv_w_dq, contact_count, contact_distance, contact_normal, table,
+                          pressure, scorr_n, inv_w_dq, contact_span, contact_distance, contact_normal, table,
                           displacement, contact_push, awake, max_move, budget)
         if rendezvous(sync, thread, parts):
             return
-        apply_moves(start, stop, position, displacement, contact_count, contact_distance, contact_normal, xs, ys)
+        apply_moves(start, stop, position, displacement, contact_span, contact_distance, contact_normal, xs, ys)
         if rendezvous(sync, thread, parts):
             return
     for i in range(start, stop):
@@ -342,7 +342,7 @@ def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, p
             carried[i] = multiplier[i]
 
 
-class PBFSolver:
+class PBFSolver(RelaxationColumns):
     """Position based fluids for particles of the given spacing.
 
     ``params`` are the resolved values of :data:`game.fluid.presets.SOLVER_PARAMETERS["pbf"]`.
@@ -388,17 +388,14 @@ class PBFSolver:
         if capacity <= self.capacity:
             return
         self.capacity = capacity
-        self.density = np.zeros(capacity)
         self.multiplier = np.zeros(capacity)
         self.step = np.zeros(capacity)
-        self.budget = np.zeros(capacity)  # how far the iterations may still move a particle this substep
-        self.xs = np.zeros(capacity)
-        self.ys = np.zeros(capacity)
+        self._columns(capacity)  # xs, ys, densities and how far the iterations may still move a particle
         # the velocity columns of the viscosity pass reuse two arrays the projection sets afresh
         # (the multipliers are carried in ``particles.pressure`` between steps)
         self.vxs = self.step
         self.vys = self.multiplier
-        self.vorticity = np.zeros(capacity)
+        self.vorticity = np.zeros(capacity if self.vorticity_strength > 0.0 else 0)  # (0: confinement off)
 
     def relax(self, particles, neighbours, contacts, dt: float, awake: np.ndarray, active=None) -> None:
         """Project the density constraints (step 6). ``neighbours`` is the sorted :class:`~game.fluid.grid.Grid`;
@@ -414,7 +411,7 @@ class PBFSolver:
         self.max_move = 0.25 * self.kernel_radius
         cooperate(
             projection_passes, n, particles.position, self.xs, self.ys, particles.ids, g.particle_cell, g.cell_start,
-            g.nx, g.ny, self.kernel_radius, dt, contacts.count, contacts.distance, contacts.normal, self.table,
+            g.nx, g.ny, self.kernel_radius, dt, contacts.span, contacts.distance, contacts.normal, self.table,
             self.rest_density, self.softness, MIN_DENOMINATOR * self.rest_density, self.relaxation, self.chebyshev,
             self.iterations, self.warm_start, self.scale, self.scorr_k, self.scorr_n, self.inv_w_dq,
             particles.pressure, self.multiplier, self.step, self.density, awake, active, self.displacement,

@@ -55,7 +55,10 @@ def _inside_static(statics, point) -> bool:
 
 class Columns:
     """The particles binned into square cells one spacing wide, in a frame whose rows run against
-    gravity: how many lie at or above a point in its column, and whether any lies near it."""
+    gravity: how many lie at or above a point in its column, and whether any lies near it. Each
+    question looks at every particle's cell: there are a few a step (two a sealed face), and a
+    table of every cell over the water's box would take more memory than the particles do (a
+    step that built one held 110 bytes a particle more in the 10k dam break)."""
 
     def __init__(self, position: np.ndarray, spacing: float, up):
         self.spacing = spacing
@@ -63,29 +66,27 @@ class Columns:
         u = position[:, 0] * up[0] + position[:, 1] * up[1]  # height
         w = position[:, 1] * up[0] - position[:, 0] * up[1]  # across
         self.lo = (float(w.min()) - spacing, float(u.min()) - spacing)
-        cols = ((w - self.lo[0]) / spacing).astype(np.intp)
-        rows = ((u - self.lo[1]) / spacing).astype(np.intp)
-        self.shape = (int(cols.max()) + 2, int(rows.max()) + 2)
-        counts = np.bincount(cols * self.shape[1] + rows, minlength=self.shape[0] * self.shape[1])
-        self.counts = counts.reshape(self.shape)
-        self.above = np.cumsum(self.counts[:, ::-1], axis=1)[:, ::-1]  # at or above each row
+        w -= self.lo[0]
+        w /= spacing
+        self.cols = w.astype(np.int32)
+        u -= self.lo[1]
+        u /= spacing
+        self.rows = u.astype(np.int32)
 
     def cell(self, point):
         u = point[0] * self.up[0] + point[1] * self.up[1]
         w = point[1] * self.up[0] - point[0] * self.up[1]
         return int(math.floor((w - self.lo[0]) / self.spacing)), int(math.floor((u - self.lo[1]) / self.spacing))
 
-    def column_above(self, point) -> int:
+    def at(self, point) -> tuple[int, bool]:
+        """(how many particles lie at or above ``point`` in its column, whether any lies in its cell or
+        the eight around it)."""
         c, r = self.cell(point)
-        if not 0 <= c < self.shape[0] or r >= self.shape[1]:
-            return 0
-        return int(self.above[c, max(r, 0)])
-
-    def wet(self, point) -> bool:
-        c, r = self.cell(point)
-        c0, c1 = max(c - 1, 0), min(c + 2, self.shape[0])
-        r0, r1 = max(r - 1, 0), min(r + 2, self.shape[1])
-        return c0 < c1 and r0 < r1 and bool(self.counts[c0:c1, r0:r1].any())
+        column = self.cols == c
+        above = int(np.count_nonzero(column & (self.rows >= max(r, 0))))
+        beside = np.abs(self.cols - c) <= 1
+        near = bool(np.any(beside & (np.abs(self.rows - r) <= 1)))
+        return above, near
 
 
 def _end_pressure(columns: Columns, statics, point, weight: float) -> float | None:
@@ -94,9 +95,10 @@ def _end_pressure(columns: Columns, statics, point, weight: float) -> float | No
     (``weight`` is rho g; 0 where it is dry: open to the air)."""
     if _inside_static(statics, point):
         return None
-    if not columns.wet(point):
+    above, near = columns.at(point)
+    if not near:
         return 0.0
-    return weight * columns.column_above(point) * columns.spacing
+    return weight * above * columns.spacing
 
 
 def film_forces(space: pymunk.Space, bodies, position: np.ndarray, spacing: float, particle_radius: float,

@@ -545,7 +545,9 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
     ``hit_body[i]`` gets the moving body whose surface stopped the particle (-1: none or a
     static one) and ``hit_move[i]`` what the clamp took off the particle's move (m), so the
     coupling can give the body the opposite impulse where the particle ends (its new position).
+    Empty arrays keep no record (a scene whose coupling does not read it).
     """
+    record = hit_body.shape[0] > 0
     for i in range(start, stop):
         sx = previous[i, 0]
         sy = previous[i, 1]
@@ -554,9 +556,10 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
         if nothing_near(sx, sy, ex, ey, particle_radius, static_box, cell_start, cell_shapes, origin_x, origin_y,
                         inv_cell, gnx, gny, body, moving, body_previous, body_current):
             # most of the water, away from every collider: what the passes below would conclude
-            hit_body[i] = -1
-            hit_move[i, 0] = 0.0
-            hit_move[i, 1] = 0.0
+            if record:
+                hit_body[i] = -1
+                hit_move[i, 0] = 0.0
+                hit_move[i, 1] = 0.0
             continue
         target_x = ex
         target_y = ey
@@ -659,21 +662,37 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
         position[i, 1] = ey
         previous[i, 0] += ex - fixed_x + stopped_x
         previous[i, 1] += ey - fixed_y + stopped_y
-        hit_body[i] = touched
-        hit_move[i, 0] = target_x - fixed_x
-        hit_move[i, 1] = target_y - fixed_y
+        if record:
+            hit_body[i] = touched
+            hit_move[i, 0] = target_x - fixed_x
+            hit_move[i, 1] = target_y - fixed_y
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
-def find_contacts(start, stop, position, reach, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
-                  group, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current,
-                  contact_count, contact_distance, contact_normal, contact_owner, contact_point):
-    """For every particle the nearest surfaces within ``reach`` (one per collider group, at most
-    ``contact_distance.shape[1]``, nearest first): distance, outward normal and shape index."""
-    slots = contact_distance.shape[1]
+def find_contacts(start, stop, count, position, reach, kind, radius, a, b, vertices, vertex_start, vertex_count,
+                  outer, body, group, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
+                  body_current, slots, contact_span, contact_distance, contact_normal, contact_owner, contact_point,
+                  overflow):
+    """For every particle of ``[start, stop)`` (of ``count``) the nearest surfaces within ``reach``
+    (one per collider group, at most ``slots``): distance, outward normal, surface point and shape
+    index, in the store's slots ``contact_span[i, 0]`` to ``contact_span[i, 1]``.
+
+    The range fills its share of the store (``[start, stop)``'s share of its length) in particle
+    order; a particle that finds fewer than ``slots`` slots left gets no contacts and sets
+    ``overflow[0]``: the caller grows the store and searches again."""
+    store = contact_distance.shape[0]
+    count = max(count, 1)
+    cursor = start * store // count
+    end = stop * store // count
     for i in range(start, stop):
         px = position[i, 0]
         py = position[i, 1]
+        base = cursor
+        contact_span[i, 0] = base
+        contact_span[i, 1] = base
+        if base + slots > end:
+            overflow[0] = 1
+            continue
         n = 0
         cx = int(math.floor((px - origin_x) * inv_cell))
         cy = int(math.floor((py - origin_y) * inv_cell))
@@ -707,16 +726,16 @@ def find_contacts(start, stop, position, reach, kind, radius, a, b, vertices, ve
             # one contact per collider group: the nearest of its pieces
             same = -1
             for s in range(n):
-                if group[contact_owner[i, s]] == group[k]:
+                if group[contact_owner[base + s]] == group[k]:
                     same = s
             if same >= 0:
-                if d < contact_distance[i, same]:
-                    contact_distance[i, same] = d
-                    contact_normal[i, same, 0] = nx
-                    contact_normal[i, same, 1] = ny
-                    contact_owner[i, same] = k
-                    contact_point[i, same, 0] = px - d * nx
-                    contact_point[i, same, 1] = py - d * ny
+                if d < contact_distance[base + same]:
+                    contact_distance[base + same] = d
+                    contact_normal[base + same, 0] = nx
+                    contact_normal[base + same, 1] = ny
+                    contact_owner[base + same] = k
+                    contact_point[base + same, 0] = px - d * nx
+                    contact_point[base + same, 1] = py - d * ny
                 continue
             if n < slots:
                 slot = n
@@ -725,18 +744,19 @@ def find_contacts(start, stop, position, reach, kind, radius, a, b, vertices, ve
                 slot = -1
                 worst = d
                 for s in range(n):
-                    if contact_distance[i, s] > worst:
-                        worst = contact_distance[i, s]
+                    if contact_distance[base + s] > worst:
+                        worst = contact_distance[base + s]
                         slot = s
                 if slot < 0:
                     continue
-            contact_distance[i, slot] = d
-            contact_normal[i, slot, 0] = nx
-            contact_normal[i, slot, 1] = ny
-            contact_owner[i, slot] = k
-            contact_point[i, slot, 0] = px - d * nx
-            contact_point[i, slot, 1] = py - d * ny
-        contact_count[i] = n
+            contact_distance[base + slot] = d
+            contact_normal[base + slot, 0] = nx
+            contact_normal[base + slot, 1] = ny
+            contact_owner[base + slot] = k
+            contact_point[base + slot, 0] = px - d * nx
+            contact_point[base + slot, 1] = py - d * ny
+        contact_span[i, 1] = base + n
+        cursor = base + n
 
 
 def transforms_array(bodies, reach=None) -> np.ndarray:
