@@ -17,6 +17,8 @@ water compress does not count. Phases are timed by wrapping the Simulation's par
 
 from __future__ import annotations
 
+import ctypes
+import gc
 import json
 import math
 import os
@@ -222,6 +224,14 @@ def _rss_bytes() -> int:
     return 0
 
 
+def _release_free_memory() -> None:
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: nothing to hand back this way
+        pass
+
+
 def memory_probe(count: int, solver: str | None = None) -> dict:
     """Resident memory a scene of ``count`` particles adds (run in a fresh process by the suite)."""
     from game.level import parse_level
@@ -229,6 +239,9 @@ def memory_probe(count: int, solver: str | None = None) -> dict:
 
     level = parse_level(dam_break(count, bodies=3, solver=solver), "memory")
     warm_up([level.fluid.solver])  # its own solver's kernels, as a process that plays the scene loads
+    # the warm-up's scenes leave freed memory resident; handed back first, every page the scene
+    # touches counts (without this, a scene that happened to reuse them read anywhere from 40 to 320)
+    _release_free_memory()
     before = _rss_bytes()
     sim = Simulation(level)
     for _ in range(4):
