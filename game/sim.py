@@ -296,7 +296,8 @@ class Simulation:
         self.drain_boxes = [(z.min[0], z.min[1], z.max[0], z.max[1]) for z in level.zones if z.kind == "drain"]
 
         expected = sum(emitter_count(e, self.spacing, self.duration) for e in level.emitters)
-        self.particles = Particles(max(expected, 64))
+        # a grid solver carries no pressure between steps and its water does not sleep
+        self.particles = Particles(max(expected, 64), ("pressure", "calm") if self.on_grid else ())
         self.contacts = Contacts(self._contact_capacity())
         self._work(self.particles.capacity)
         self._reach: list[float] = []

@@ -24,21 +24,25 @@ CARRIED = ("position", "previous", "velocity", "pressure", "ids", "calm", "awake
 class Particles:
     """Preallocated particle arrays; grows by doubling when emitters need more room."""
 
-    def __init__(self, capacity: int = 1024):
+    def __init__(self, capacity: int = 1024, unused: tuple[str, ...] = ()):
+        """``unused`` names carried arrays the scene never reads (a grid solver's water has no
+        carried pressure and does not sleep: ``("pressure", "calm")``); they stay empty."""
         self.count = 0
         self.next_id = 0
         self.capacity = 0
+        self.unused = frozenset(unused)
+        self.carried = tuple(name for name in CARRIED if name not in self.unused)
         self._allocate(max(int(capacity), 16))
 
     def _allocate(self, capacity: int) -> None:
-        old = {name: getattr(self, name) for name in CARRIED} if self.capacity else None
+        old = {name: getattr(self, name) for name in self.carried} if self.capacity else None
         self.position = np.zeros((capacity, 2))
         self.previous = np.zeros((capacity, 2))
         self.velocity = np.zeros((capacity, 2))
-        self.pressure = np.zeros(capacity)
+        self.pressure = np.zeros(0 if "pressure" in self.unused else capacity)
         self.ids = np.zeros(capacity, dtype=np.int64)
         # steps this particle has been slower than the sleep threshold (sleeping regions)
-        self.calm = np.zeros(capacity, dtype=np.int32)
+        self.calm = np.zeros(0 if "calm" in self.unused else capacity, dtype=np.int32)
         # sleeping regions (game/fluid/sleep.py): an awake particle moves; an active one (awake, or
         # asleep next to awake ones) has its density and pressure computed for its neighbours
         self.awake = np.ones(capacity, dtype=np.bool_)
@@ -82,7 +86,7 @@ class Particles:
         kept = int(mask.sum())
         if kept == n:
             return 0
-        for name in CARRIED:
+        for name in self.carried:
             array = getattr(self, name)
             array[:kept] = array[:n][mask]
         self.count = kept
@@ -91,7 +95,7 @@ class Particles:
     def permute(self, order: np.ndarray) -> None:
         """Reorder the alive slots so that new slot ``k`` holds old slot ``order[k]``."""
         n = self.count
-        for name in CARRIED:
+        for name in self.carried:
             array = getattr(self, name)
             array[:n] = array[:n][order]
 
