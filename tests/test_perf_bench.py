@@ -49,7 +49,12 @@ def test_bench_perf_writes_its_report(tmp_path):
     assert data["startup"]["cold_compiled"] > 0 and data["startup"]["warm_compiled"] == 0
     # and it left nothing for the level's first second to compile
     assert data["startup"]["cold_compiled_later"] == 0
-    assert data["memory"][0]["particles"] > 0
+    memory = data["memory"][0]
+    assert memory["particles"] > 0
+    # it measured once the water had flowed (400 particles: a column 0.28 m wide, 2.5 collapse times
+    # of sqrt(a / g) are 0.42 s), not only after the first steps
+    assert 0.4 < memory["simulated_seconds"] < 0.5
+    assert memory["bytes_per_particle"] > 0 and memory["first_steps_bytes_per_particle"] > 0
     table = (folder / "results.md").read_text()
     assert "µs / particle-step" in table and "Skips" in table
     # the machine's speed, probed before and after, says how fast this run's minutes were

@@ -43,6 +43,7 @@ SPACING = 0.02
 # the dam break's scaling is timed with every solver: clavet (the format's default and the honey
 # level's), pbf (the water levels') and flip (the grid projection, docs/solvers.md)
 TIMED_SOLVERS = ("clavet", "pbf", "flip")
+MEMORY_FLOW_TIMES = 2.5  # how long the memory probe runs the dam break, in collapse times sqrt(a / g)
 
 
 def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = SPACING,
@@ -232,8 +233,13 @@ def _release_free_memory() -> None:
         pass
 
 
-def memory_probe(count: int, solver: str | None = None) -> dict:
-    """Resident memory a scene of ``count`` particles adds (run in a fresh process by the suite)."""
+def memory_probe(count: int, solver: str | None = None, flow_times: float = MEMORY_FLOW_TIMES) -> dict:
+    """Resident memory a scene of ``count`` particles adds (run in a fresh process by the suite):
+    after its first 4 steps and after ``flow_times`` of the column's collapse time sqrt(a / g)
+    (a its width), by when the front has run the tank's length and the boxes have been thrown
+    about (at 10k, 2.5 of them are 0.95 s). Steps the first read does not see take memory too (a
+    film under a box lying on the floor held 110 bytes a particle more until it was fixed), so the
+    second read is the number that counts."""
     from game.level import parse_level
     from game.sim import Simulation, warm_up
 
@@ -246,9 +252,15 @@ def memory_probe(count: int, solver: str | None = None) -> dict:
     sim = Simulation(level)
     for _ in range(4):
         sim.step()
-    after = _rss_bytes()
+    first = _rss_bytes() - before
+    width = level.world.size[0] / 4.0
+    steps = int(math.ceil(flow_times * math.sqrt(width / math.hypot(*level.world.gravity)) / sim.dt))
+    for _ in range(max(steps - 4, 0)):
+        sim.step()
+    after = _rss_bytes() - before
     n = sim.particles.count
-    return {"particles": n, "rss_growth_bytes": after - before, "bytes_per_particle": (after - before) / max(n, 1)}
+    return {"particles": n, "rss_growth_bytes": after, "bytes_per_particle": after / max(n, 1),
+            "first_steps_bytes_per_particle": first / max(n, 1), "simulated_seconds": sim.time}
 
 
 def _python(code: str, env: dict | None = None, timeout: float = 900.0) -> dict:
@@ -376,7 +388,8 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     counts = counts or ((5_000, 10_000, 20_000, 40_000) if quick else (5_000, 10_000, 20_000, 40_000, 100_000))
     frames = frames or (4 if quick else 12)
     rounds = rounds or (1 if quick else 3)
-    memory_counts = memory_counts or (10_000, 100_000)
+    # 100k runs 1.7 s of the dam break a solver (50-80 s each): the full run only
+    memory_counts = memory_counts or ((10_000,) if quick else (10_000, 100_000))
     plan = len(counts) * len(solvers) * rounds + 2 + len(memory_counts) * len(solvers) + 1
     progress = Progress(plan, "perf")
     from game.sim import warm_up
@@ -471,9 +484,14 @@ def write_report(folder: str, data: dict) -> None:
               "the sweep with the walls alone; a pool once it has settled and fallen asleep over the same "
               "pool stirred into a slosh." + median_note + asleep_note, ""]
     memory_cols = [("solver", "solver", ""), ("particles", "particles", "d"),
+                   ("simulated_seconds", "simulated (s)", ".2f"),
                    ("rss_growth_bytes", "resident growth (bytes)", "d"),
-                   ("bytes_per_particle", "bytes / particle", ".0f")]
-    lines += ["## Memory", "", markdown_table(data["memory"], memory_cols)]
+                   ("bytes_per_particle", "bytes / particle", ".0f"),
+                   ("first_steps_bytes_per_particle", "after 4 steps", ".0f")]
+    lines += ["## Memory", "", markdown_table(data["memory"], memory_cols),
+              "Resident memory the dam break adds in a fresh process once its own solver's kernels are loaded "
+              f"and freed memory handed back, after {MEMORY_FLOW_TIMES:g} collapse times sqrt(a / g) of the "
+              "column (the bytes a particle), and after its first 4 steps.", ""]
     st = data["startup"]
     lines += ["## Start-up (fresh process to the first frame of 01-vessels)", "",
               f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled; "
