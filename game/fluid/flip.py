@@ -52,6 +52,13 @@ from game.threads import split
 CLOSED = 1  # a face's mark in the closed arrays (0: open)
 SAMPLES = 4  # lines across a face that measure how much of it a body covers (cover_faces)
 DIVERGED = 1e6  # a relative residual the solve gives up at: its pressure is dropped for the substep
+# the pressure solve's multigrid preconditioner (_precondition): a level of a few cells is the last,
+# solved by this many sweeps each way; the coarse correction is scaled up by OVERCORRECTION (a block's
+# one value is a poor fit for the smooth error it stands for: 8 iterations at 5k-100k particles with
+# 1.8, 23 with 1.0; 2 and over would lose the preconditioner's positivity)
+COARSEST = 16
+COARSE_SWEEPS = 10
+OVERCORRECTION = 1.8
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside (the
 # overlap query skips a polygon whose box is not nearer than its threshold: 0 would skip them all)
 
@@ -572,13 +579,13 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
-              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc,
+              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs,
               airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
     """The pressure system over the cells ``fluid`` marks 1 (project's docstring): the cells'
     numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
-    the face a body leaves open, 1 where none covers it), diagonal and right-hand side, the body
-    entries and the MIC(0) factor. ``airy`` gets each cell's open faces to the air. Returns the
-    cells, the entries, and the cells' largest and summed excess of particles."""
+    the face a body leaves open, 1 where none covers it), diagonal and right-hand side and the body
+    entries. ``airy`` gets each cell's open faces to the air. Returns the cells, the entries, and
+    the cells' largest and summed excess of particles."""
     inv = 1.0 / dt
     m = np.int64(0)  # (a literal 0 compiled _ground_sealed once more, for that type)
     for i in range(nx):
@@ -679,30 +686,17 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
             kept += 1
     entries = kept
     _ground_sealed(m, left, right, down, up, diag, airy, group, queue)
-    tau = 0.97
-    for k in range(m):
-        e = diag[k]
-        if e == 0.0:
-            pc[k] = 0.0
-            continue
-        left_k = left[k]
-        if left_k >= 0:
-            e -= pc[left_k] * pc[left_k] * wr[left_k] * (wr[left_k] + tau * (wu[left_k] if up[left_k] >= 0 else 0.0))
-        down_k = down[k]
-        if down_k >= 0:
-            e -= pc[down_k] * pc[down_k] * wu[down_k] * (wu[down_k] + tau * (wr[down_k] if right[down_k] >= 0 else 0.0))
-        if e < 0.25 * diag[k]:
-            e = diag[k]
-        pc[k] = 1.0 / math.sqrt(e)
     return m, entries, worst, total
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
-def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, pc, az, entries,
-           entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm):
-    """Conjugate gradients with the MIC(0) factor ``pc``, from x = 0 or (``warm``) from the x given,
-    to a largest residual of ``tolerance`` times the right-hand side's; returns the iterations and
-    that ratio reached (a diverged solve leaves x = 0)."""
+def _solve(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, az, entries,
+           entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm, agg, level_start, cmap, lci, lcj,
+           lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx):
+    """Conjugate gradients preconditioned by a multigrid V-cycle (``_hierarchy``, ``_precondition``:
+    the iterations stay about as many however large the water), from x = 0 or (``warm``) from the x
+    given, to a largest residual of ``tolerance`` times the right-hand side's; returns the
+    iterations and that ratio reached (a diverged solve leaves x = 0)."""
     r0 = 0.0
     for k in range(m):
         if diag[k] == 0.0 or not warm:
@@ -719,7 +713,10 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rh
         start = max(start, abs(res[k]))
     relative = start / r0 if r0 > 0.0 else 0.0
     if m > 0 and r0 > 0.0 and start > tolerance * r0:
-        sigma = _precondition(m, res, z, pc, left, right, down, up, wr, wu)
+        levels = _hierarchy(m, ci, cj, left, right, down, up, wr, wu, diag, agg, level_start, cmap, lci, lcj, lleft,
+                            lright, ldown, lup, lagg, lwr, lwu, ldiag)
+        sigma = _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, level_start, lleft, lright,
+                              ldown, lup, lagg, lwr, lwu, ldiag, lb, lx)
         for k in range(m):
             d[k] = z[k]
         while iterations < max_iterations:
@@ -741,7 +738,8 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rh
                 for k in range(m):
                     x[k] = 0.0
                 break
-            fresh = _precondition(m, res, z, pc, left, right, down, up, wr, wu)
+            fresh = _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, level_start, lleft,
+                                  lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx)
             beta = fresh / sigma
             sigma = fresh
             for k in range(m):
@@ -752,10 +750,12 @@ def _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rh
 @nb.njit(cache=True, _nrt=False)
 def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
             rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure, index, ci, cj, left,
-            right, down, up, group, queue, diag, rhs, x, res, z, d, pc, az, entry_cell, entry_body, entry_w,
-            entry_shift, wr, wu, body_inverse, body_previous, body_current, body_sum, scale, result):
+            right, down, up, group, queue, agg, diag, rhs, x, res, z, d, az, entry_cell, entry_body, entry_w,
+            entry_shift, wr, wu, level_start, cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx,
+            body_inverse, body_previous, body_current, body_sum, scale, result):
     """Make the water's cells divergence free: solve for the pressure (in units of
-    ``p dt / (rho dx)``) with conjugate gradients and MIC(0), air cells at zero pressure (a cell at
+    ``p dt / (rho dx)``) with conjugate gradients and a multigrid preconditioner (``_solve``; the
+    level arrays are its work space), air cells at zero pressure (a cell at
     the free surface less than half full among them), closed faces without flow through them;
     then subtract its gradient from the open faces next to water.
 
@@ -802,7 +802,7 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
     for attempt in range(separation + 1):
         m, entries, excess_worst, excess_total = _assemble(
             nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
-            rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, pc, az,
+            rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, az,
             entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
         if attempt == 0:  # the density figures count every water cell
             water = m
@@ -811,9 +811,10 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
         if attempt > 0:  # the last solve's pressure (where it pushed) as the first guess
             for k in range(m):
                 x[k] = pressure[ci[k], cj[k]]
-        spent, relative = _solve(m, tolerance, max_iterations, left, right, down, up, wr, wu, diag, rhs, x, res, z, d,
-                                 pc, az, entries, entry_cell, entry_body, entry_w,
-                                 body_inverse, body_sum, scale, attempt > 0)
+        spent, relative = _solve(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, diag, rhs, x, res,
+                                 z, d, az, entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale,
+                                 attempt > 0, agg, level_start, cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr,
+                                 lwu, ldiag, lb, lx)
         iterations += spent
         solves += 1
         if attempt == separation:
@@ -1069,24 +1070,176 @@ def _filled(i, j, nx, ny, cell, solid):
     return cell[i, j] > 0 or solid[i, j] != 0
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
-def _precondition(m, res, z, pc, left, right, down, up, wr, wu):
-    """z = M^-1 res for the MIC(0) factor ``pc`` (cells in column order: left and down come
-    first; ``wr``, ``wu``: the weights of each cell's links right and up); returns z . res."""
-    for k in range(m):
-        t = res[k]
+@nb.njit(cache=True, inline="always")
+def _smooth(s, e, step, b, x, left, right, down, up, wr, wu, diag):
+    """One Gauss-Seidel sweep over cells ``s`` to ``e`` (forward for ``step`` 1, backward for -1) of
+    A x = b, A the cells' matrix without the bodies' entries (neighbour k: its link's weight)."""
+    k = s if step > 0 else e - 1
+    for _ in range(e - s):
+        dk = diag[k]
+        if dk > 0.0:
+            t = b[k]
+            if left[k] >= 0:
+                t += wr[left[k]] * x[left[k]]
+            if right[k] >= 0:
+                t += wr[k] * x[right[k]]
+            if down[k] >= 0:
+                t += wu[down[k]] * x[down[k]]
+            if up[k] >= 0:
+                t += wu[k] * x[up[k]]
+            x[k] = t / dk
+        k += step
+
+
+@nb.njit(cache=True, inline="always")
+def _restrict(s, e, b, x, left, right, down, up, wr, wu, diag, agg, coarse_b):
+    """Add each cell's residual b - A x to its block's right-hand side on the next level."""
+    for k in range(s, e):
+        c = agg[k]
+        if c < 0:
+            continue
+        t = diag[k] * x[k]
         if left[k] >= 0:
-            t += z[left[k]] * pc[left[k]] * wr[left[k]]
-        if down[k] >= 0:
-            t += z[down[k]] * pc[down[k]] * wu[down[k]]
-        z[k] = t * pc[k]
-    for k in range(m - 1, -1, -1):
-        t = z[k]
+            t -= wr[left[k]] * x[left[k]]
         if right[k] >= 0:
-            t += z[right[k]] * pc[k] * wr[k]
+            t -= wr[k] * x[right[k]]
+        if down[k] >= 0:
+            t -= wu[down[k]] * x[down[k]]
         if up[k] >= 0:
-            t += z[up[k]] * pc[k] * wu[k]
-        z[k] = t * pc[k]
+            t -= wu[k] * x[up[k]]
+        coarse_b[c] += b[k] - t
+
+
+@nb.njit(cache=True, inline="always")
+def _coarsen(s, e, ci, cj, left, right, down, up, wr, wu, diag, agg, cmap, first, lci, lcj, lleft, lright, ldown, lup,
+             lwr, lwu, ldiag):
+    """The next level of cells ``s`` to ``e``: each block of 2 x 2 of them one cell (its index
+    ``agg``, from ``first`` in the level arrays), with the matrix P^T A P of the blocks (P: each
+    cell takes its block's value), again five entries a row. Returns the end of the new level, or
+    -1 if the level arrays have no room for it."""
+    room = lci.shape[0]
+    end = first
+    for k in range(s, e):
+        agg[k] = -1
+        if diag[k] <= 0.0:
+            continue
+        bi = ci[k] >> 1
+        bj = cj[k] >> 1
+        c = cmap[bi, bj]
+        if c < 0:
+            if end >= room:
+                for j in range(first, end):
+                    cmap[lci[j], lcj[j]] = -1
+                return -1
+            c = end
+            end += 1
+            cmap[bi, bj] = c
+            lci[c] = bi
+            lcj[c] = bj
+            lleft[c] = -1
+            lright[c] = -1
+            ldown[c] = -1
+            lup[c] = -1
+            lwr[c] = 0.0
+            lwu[c] = 0.0
+            ldiag[c] = 0.0
+        agg[k] = c
+    for k in range(s, e):
+        c = agg[k]
+        if c < 0:
+            continue
+        ldiag[c] += diag[k]
+        if right[k] >= 0 and agg[right[k]] >= 0:
+            other = agg[right[k]]
+            if other == c:  # a link inside the block: its two cells' share of it cancels out
+                ldiag[c] -= 2.0 * wr[k]
+            else:
+                lwr[c] += wr[k]
+                lright[c] = other
+                lleft[other] = c
+        if up[k] >= 0 and agg[up[k]] >= 0:
+            other = agg[up[k]]
+            if other == c:
+                ldiag[c] -= 2.0 * wu[k]
+            else:
+                lwu[c] += wu[k]
+                lup[c] = other
+                ldown[other] = c
+    for c in range(first, end):
+        cmap[lci[c], lcj[c]] = -1
+    return end
+
+
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+def _hierarchy(m, ci, cj, left, right, down, up, wr, wu, diag, agg, start, cmap, lci, lcj, lleft, lright, ldown, lup,
+               lagg, lwr, lwu, ldiag):
+    """The multigrid levels below the water's cells (``_coarsen``), level l >= 1 in ``start[l - 1]``
+    to ``start[l]`` of the level arrays, down to a few cells or until a level shrinks by less than a
+    fifth (spray: cells apart). Returns the number of levels, the cells' own included."""
+    start[0] = 0
+    if m <= COARSEST:
+        return 1
+    end = _coarsen(0, m, ci, cj, left, right, down, up, wr, wu, diag, agg, cmap, 0, lci, lcj, lleft, lright, ldown,
+                   lup, lwr, lwu, ldiag)
+    if end < 0:
+        return 1
+    start[1] = end
+    levels = 2
+    size = m
+    while levels < start.shape[0] and end - start[levels - 2] > COARSEST and (end - start[levels - 2]) < 0.8 * size:
+        s = start[levels - 2]
+        size = end - s
+        nxt = _coarsen(s, end, lci, lcj, lleft, lright, ldown, lup, lwr, lwu, ldiag, lagg, cmap, end, lci, lcj, lleft,
+                       lright, ldown, lup, lwr, lwu, ldiag)
+        if nxt < 0:
+            break
+        start[levels] = nxt
+        end = nxt
+        levels += 1
+    return levels
+
+
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, start, lleft, lright, ldown, lup, lagg,
+                  lwr, lwu, ldiag, lb, lx):
+    """z = B res for one V-cycle of the levels (``_hierarchy``): a forward Gauss-Seidel sweep on
+    the way down, each level's residual summed into its blocks, sweeps both ways on the coarsest,
+    the coarse correction (times ``OVERCORRECTION``) and a backward sweep on the way up. The
+    sweeps mirror each other, so B is symmetric, and positive (the correction's scale is under 2):
+    a preconditioner for conjugate gradients. Returns z . res."""
+    for k in range(m):
+        z[k] = 0.0
+    if levels > 1:
+        _smooth(0, m, 1, res, z, left, right, down, up, wr, wu, diag)
+        for c in range(start[levels - 1]):
+            lb[c] = 0.0
+            lx[c] = 0.0
+        _restrict(0, m, res, z, left, right, down, up, wr, wu, diag, agg, lb)
+        for level in range(1, levels - 1):
+            s = start[level - 1]
+            e = start[level]
+            _smooth(s, e, 1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
+            _restrict(s, e, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag, lagg, lb)
+        s = start[levels - 2]
+        e = start[levels - 1]
+        for _ in range(COARSE_SWEEPS):
+            _smooth(s, e, 1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
+            _smooth(s, e, -1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
+        for level in range(levels - 2, 0, -1):
+            s = start[level - 1]
+            e = start[level]
+            for k in range(s, e):
+                if lagg[k] >= 0:
+                    lx[k] += OVERCORRECTION * lx[lagg[k]]
+            _smooth(s, e, -1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
+        for k in range(m):
+            if agg[k] >= 0:
+                z[k] += OVERCORRECTION * lx[agg[k]]
+        _smooth(0, m, -1, res, z, left, right, down, up, wr, wu, diag)
+    else:
+        for _ in range(COARSE_SWEEPS):
+            _smooth(0, m, 1, res, z, left, right, down, up, wr, wu, diag)
+            _smooth(0, m, -1, res, z, left, right, down, up, wr, wu, diag)
     total = 0.0
     for k in range(m):
         total += z[k] * res[k]
@@ -1220,6 +1373,8 @@ class FlipSolver:
         self.pressure = np.zeros((nx, ny))
         self.index = np.zeros((nx, ny), np.int32)
         self.system = self._system(0)
+        self.blocks = np.full((nx // 2 + 1, ny // 2 + 1), -1, np.int32)  # a level's 2 x 2 blocks, while it is made
+        self.levels = self._levels(0)
         self.entries = self._entries(0)
         self.weights = (np.ones(0), np.ones(0))  # each water cell's links right and up: 1 unless a body covers part
         self.body_sum = np.zeros((1, 3))
@@ -1227,7 +1382,15 @@ class FlipSolver:
     @staticmethod
     def _system(size: int):
         """The solve's arrays for ``size`` water cells (there are never more than particles)."""
-        return tuple(np.zeros(size, np.int32) for _ in range(8)) + tuple(np.zeros(size) for _ in range(8))
+        return tuple(np.zeros(size, np.int32) for _ in range(9)) + tuple(np.zeros(size) for _ in range(7))
+
+    def _levels(self, size: int):
+        """The multigrid levels' arrays for ``size`` water cells: a level has about a quarter of the
+        cells of the one above, so half as many again hold them all (a level that finds no room is
+        not made: the one above is the coarsest)."""
+        room = size // 2 + 4 * COARSEST
+        return ((np.zeros(24, np.int64), self.blocks) + tuple(np.zeros(room, np.int32) for _ in range(7))
+                + tuple(np.zeros(room) for _ in range(5)))
 
     @staticmethod
     def _entries(size: int):
@@ -1312,6 +1475,7 @@ class FlipSolver:
         if len(self.system[0]) < wet:
             self.system = self._system(wet + wet // 4)
             self.weights = (np.ones(wet + wet // 4), np.ones(wet + wet // 4))
+            self.levels = self._levels(wet + wet // 4)
         if not moving:
             body_previous = body_current = self.no_bodies
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
@@ -1355,7 +1519,7 @@ class FlipSolver:
                 self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner, self.cover, self.box, self.solid,
                 self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance, self.iterations,
                 self.separation, self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights,
-                body_inverse, body_previous, body_current, self.body_sum, density * dx * dx, self.result)
+                *self.levels, body_inverse, body_previous, body_current, self.body_sum, density * dx * dx, self.result)
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """After the clamp and ``v = (x - x_prev) / dt``: the particles it did not stop keep their

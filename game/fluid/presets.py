@@ -130,7 +130,7 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "flip": 0.8,
             "volume_correction": 0.5,
             "iterations": 200,
-            "tolerance": 1e-5,
+            "tolerance": 3e-6,
             "separation": 2,
         },
     },
