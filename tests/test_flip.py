@@ -200,3 +200,22 @@ def test_random_drags_of_the_crate_keep_the_water_bounded():
     s = sim.summary()
     assert s["escaped"] == 0 and s["nan"] == 0 and not s["bodies_lost"], s
     assert fastest_seen < 50.0  # the stress suite's bound for this scene
+
+
+def test_the_pressure_solve_takes_about_as_many_iterations_however_wide_the_pool():
+    """The multigrid preconditioner: a pool sixteen times as large (450 against 7,200 particles)
+    solves its pressure in about as many iterations (MIC(0) took about twice as many, and a
+    preconditioner reduced to its smoothing sweeps would grow with the width as well)."""
+    def iterations(width, depth):
+        sim = Simulation(pool(width=width, depth=depth))
+        counts = []
+        for _ in range(30):
+            sim.step()
+            counts.append(sim.fluid.last_iterations / max(sim.fluid.last_solves, 1))
+        return float(np.mean(counts[10:])), sim.particles.count
+
+    small, n_small = iterations(0.6, 0.3)
+    large, n_large = iterations(2.4, 1.2)
+    assert n_large > 15 * n_small
+    assert large < 1.5 * small + 2, (small, large)
+    assert large < 14, large
