@@ -1070,7 +1070,7 @@ def _filled(i, j, nx, ny, cell, solid):
     return cell[i, j] > 0 or solid[i, j] != 0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _smooth(s, e, step, b, x, left, right, down, up, wr, wu, diag):
     """One Gauss-Seidel sweep over cells ``s`` to ``e`` (forward for ``step`` 1, backward for -1) of
     A x = b, A the cells' matrix without the bodies' entries (neighbour k: its link's weight)."""
@@ -1091,7 +1091,7 @@ def _smooth(s, e, step, b, x, left, right, down, up, wr, wu, diag):
         k += step
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _restrict(s, e, b, x, left, right, down, up, wr, wu, diag, agg, coarse_b):
     """Add each cell's residual b - A x to its block's right-hand side on the next level."""
     for k in range(s, e):
@@ -1110,7 +1110,7 @@ def _restrict(s, e, b, x, left, right, down, up, wr, wu, diag, agg, coarse_b):
         coarse_b[c] += b[k] - t
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _coarsen(s, e, ci, cj, left, right, down, up, wr, wu, diag, agg, cmap, first, lci, lcj, lleft, lright, ldown, lup,
              lwr, lwu, ldiag):
     """The next level of cells ``s`` to ``e``: each block of 2 x 2 of them one cell (its index
