@@ -728,27 +728,22 @@ def find_contacts(start, stop, count, position, reach, kind, radius, a, b, verti
             for s in range(n):
                 if group[contact_owner[base + s]] == group[k]:
                     same = s
+            # its group's slot if this piece is nearer, else a new one, else the farthest if farther
+            slot = -1
             if same >= 0:
                 if d < contact_distance[base + same]:
-                    contact_distance[base + same] = d
-                    contact_normal[base + same, 0] = nx
-                    contact_normal[base + same, 1] = ny
-                    contact_owner[base + same] = k
-                    contact_point[base + same, 0] = px - d * nx
-                    contact_point[base + same, 1] = py - d * ny
-                continue
-            if n < slots:
+                    slot = same
+            elif n < slots:
                 slot = n
                 n += 1
             else:
-                slot = -1
                 worst = d
                 for s in range(n):
                     if contact_distance[base + s] > worst:
                         worst = contact_distance[base + s]
                         slot = s
-                if slot < 0:
-                    continue
+            if slot < 0:
+                continue
             contact_distance[base + slot] = d
             contact_normal[base + slot, 0] = nx
             contact_normal[base + slot, 1] = ny
