@@ -133,8 +133,8 @@ class Contacts:
 
     def grow(self) -> bool:
         """Twice the slots, up to ``MAX_CONTACTS`` for each particle and 64 more (after a search that
-        overflowed; with that many no range of a 192th of the particles or more can run out).
-        False if it is there already."""
+        overflowed; with that many, no thread's range of at least 1/192 of the particles can run
+        out). False if the store is that large already."""
         before = self.slots
         self.reserve(self.capacity, min(2 * self.slots, MAX_CONTACTS * (self.capacity + 64)))
         return self.slots > before
