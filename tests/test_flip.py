@@ -5,10 +5,13 @@ test_bodies.py and test_thin_wall.py.)"""
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 import pytest
 
 from game.bench import measure
+from game.bench.perf import dam_break
+from game.fluid import flip
 from game.level import LevelError, parse_level
 from game.sim import Simulation
 from game.threads import set_threads
@@ -219,3 +222,36 @@ def test_the_pressure_solve_takes_about_as_many_iterations_however_wide_the_pool
     assert n_large > 15 * n_small
     assert large < 1.5 * small + 2, (small, large)
     assert large < 14, large
+
+
+@nb.njit(cache=True)
+def _precondition_once(m, r, z, system, levels):
+    """One application of flip's V-cycle to ``r`` (its levels built first); returns their count."""
+    ci, cj, left, right, down, up, wr, wu, diag, agg = system
+    start, cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx = levels
+    count = flip._hierarchy(m, ci, cj, left, right, down, up, wr, wu, diag, agg, start, cmap, lci, lcj, lleft, lright,
+                            ldown, lup, lagg, lwr, lwu, ldiag)
+    flip._precondition(m, r, z, left, right, down, up, wr, wu, diag, agg, count, start, lleft, lright, ldown, lup,
+                       lagg, lwr, lwu, ldiag, lb, lx)
+    return count
+
+
+def test_the_multigrid_preconditioner_is_symmetric_and_positive():
+    """Conjugate gradients need B = B^T > 0: the V-cycle's sweeps must mirror each other and its
+    coarse correction stay under twice the Galerkin one. Checked on the dam break's own system."""
+    sim = Simulation(parse_level(dam_break(4000, bodies=3, solver="flip"), "dam"))
+    sim.run(0.3)
+    f = sim.fluid
+    ci, cj, left, right, down, up, group, queue, agg, diag, rhs, x, res, z, d, az = f.system
+    wr, wu = f.weights
+    m = int(np.count_nonzero(f.index >= 0))
+    system = (ci, cj, left, right, down, up, wr, wu, diag, agg)
+    rng = np.random.default_rng(5)
+    live = diag[:m] > 0.0
+    a, b = (np.where(live, rng.standard_normal(m), 0.0) for _ in range(2))
+    za, zb = np.zeros(m), np.zeros(m)
+    levels = _precondition_once(m, a, za, system, f.levels)
+    _precondition_once(m, b, zb, system, f.levels)
+    assert m > 500 and levels >= 4  # a real hierarchy, not the coarsest sweeps alone
+    assert abs(za @ b - zb @ a) < 1e-10 * abs(za @ a)
+    assert za @ a > 0.0 and zb @ b > 0.0
