@@ -956,21 +956,28 @@ def ox_of(i, ox, dx, body_current, q):
     return ox + (i + 0.5) * dx - body_current[q, 0]
 
 
+@nb.njit(cache=True, inline="always")
+def _row(k, x, diag, left, right, down, up, wr, wu):
+    """(A x)[k] for the cells' matrix A without the bodies' entries: the diagonal, less each open
+    link's weight times the neighbour (cell k's links right and up weigh ``wr[k]``, ``wu[k]``)."""
+    t = diag[k] * x[k]
+    if left[k] >= 0:
+        t -= wr[left[k]] * x[left[k]]
+    if right[k] >= 0:
+        t -= wr[k] * x[right[k]]
+    if down[k] >= 0:
+        t -= wu[down[k]] * x[down[k]]
+    if up[k] >= 0:
+        t -= wu[k] * x[up[k]]
+    return t
+
+
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _multiply(m, d, out, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w, body_inverse,
               body_sum, scale):
     """out = (A + W^T M^-1 W scale) d; returns d . out."""
     for k in range(m):
-        t = diag[k] * d[k]
-        if left[k] >= 0:
-            t -= wr[left[k]] * d[left[k]]
-        if right[k] >= 0:
-            t -= wr[k] * d[right[k]]
-        if down[k] >= 0:
-            t -= wu[down[k]] * d[down[k]]
-        if up[k] >= 0:
-            t -= wu[k] * d[up[k]]
-        out[k] = t
+        out[k] = _row(k, d, diag, left, right, down, up, wr, wu)
     if entries > 0:
         body_sum[:, :] = 0.0
         for e in range(entries):
@@ -1091,23 +1098,21 @@ def _smooth(s, e, step, b, x, left, right, down, up, wr, wu, diag):
         k += step
 
 
+@nb.njit(cache=True, inline="always")
+def _coarsest(s, e, b, x, left, right, down, up, wr, wu, diag):
+    """The coarsest level's solve: ``COARSE_SWEEPS`` Gauss-Seidel sweeps each way (symmetric)."""
+    for _ in range(COARSE_SWEEPS):
+        _smooth(s, e, 1, b, x, left, right, down, up, wr, wu, diag)
+        _smooth(s, e, -1, b, x, left, right, down, up, wr, wu, diag)
+
+
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _restrict(s, e, b, x, left, right, down, up, wr, wu, diag, agg, coarse_b):
     """Add each cell's residual b - A x to its block's right-hand side on the next level."""
     for k in range(s, e):
         c = agg[k]
-        if c < 0:
-            continue
-        t = diag[k] * x[k]
-        if left[k] >= 0:
-            t -= wr[left[k]] * x[left[k]]
-        if right[k] >= 0:
-            t -= wr[k] * x[right[k]]
-        if down[k] >= 0:
-            t -= wu[down[k]] * x[down[k]]
-        if up[k] >= 0:
-            t -= wu[k] * x[up[k]]
-        coarse_b[c] += b[k] - t
+        if c >= 0:
+            coarse_b[c] += b[k] - _row(k, x, diag, left, right, down, up, wr, wu)
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
@@ -1220,11 +1225,7 @@ def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, s
             e = start[level]
             _smooth(s, e, 1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
             _restrict(s, e, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag, lagg, lb)
-        s = start[levels - 2]
-        e = start[levels - 1]
-        for _ in range(COARSE_SWEEPS):
-            _smooth(s, e, 1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
-            _smooth(s, e, -1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
+        _coarsest(start[levels - 2], start[levels - 1], lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
         for level in range(levels - 2, 0, -1):
             s = start[level - 1]
             e = start[level]
@@ -1237,9 +1238,7 @@ def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, s
                 z[k] += OVERCORRECTION * lx[agg[k]]
         _smooth(0, m, -1, res, z, left, right, down, up, wr, wu, diag)
     else:
-        for _ in range(COARSE_SWEEPS):
-            _smooth(0, m, 1, res, z, left, right, down, up, wr, wu, diag)
-            _smooth(0, m, -1, res, z, left, right, down, up, wr, wu, diag)
+        _coarsest(0, m, res, z, left, right, down, up, wr, wu, diag)
     total = 0.0
     for k in range(m):
         total += z[k] * res[k]
