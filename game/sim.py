@@ -49,7 +49,7 @@ from game.physics.colliders import ColliderSet
 from game.physics.film import film_forces
 from game.physics.sweep import body_reach, deepest_overlap, find_contacts, sweep_particles, transforms_array
 from game.physics.world import WALL_THICKNESS, World
-from game.threads import split, threads
+from game.threads import blocks, split, threads
 from game.threads import start as start_threads
 
 DEFAULT_DT = 1.0 / 120.0
@@ -104,9 +104,12 @@ def update_velocity(position, previous, velocity, count, dt):
 def fastest(velocity, count):
     """Largest particle speed (a NaN speed is passed over). (This and the small passes below run
     once a step or less, in numpy: each kernel costs the first start a compile of its own.)"""
-    v = velocity[:count]
+    best = 0.0
     with np.errstate(over="ignore", invalid="ignore"):
-        return math.sqrt(float(np.fmax.reduce(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1], initial=0.0)))
+        for lo, hi in blocks(count):
+            v = velocity[lo:hi]
+            best = max(best, float(np.fmax.reduce(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1], initial=0.0)))
+    return math.sqrt(best)
 
 
 def finite_mask(position, velocity, count, keep):

@@ -36,6 +36,7 @@ from numba.extending import intrinsic
 # below this many particles a kernel runs in the calling thread: handing a range to a worker
 # costs about 25 microseconds, what a neighbour pass over a few hundred particles takes
 MIN_SPLIT = 512
+BLOCK_ROWS = 4096  # rows of a numpy pass a block (blocks): 32 kB a float column
 
 _threads = max(1, int(numba.config.NUMBA_NUM_THREADS))
 _workers: list[_Worker] = []
@@ -265,6 +266,13 @@ def _guarded(kernel, lo: int, hi: int, thread: int, parts: int, args: tuple) -> 
 def ranges(count: int, parts: int) -> list[tuple[int, int]]:
     """``[0, count)`` cut into ``parts`` contiguous ranges, as equal as they come."""
     return [(count * k // parts, count * (k + 1) // parts) for k in range(parts)]
+
+
+def blocks(count: int, rows: int = BLOCK_ROWS) -> list[tuple[int, int]]:
+    """``[0, count)`` cut into ranges of at most ``rows``: a numpy pass over the particles taken a
+    block at a time makes temporaries of a block's length, not the particles' (a step's resident
+    memory is its heap's high-water mark, and glibc keeps a freed temporary resident)."""
+    return [(lo, min(lo + rows, count)) for lo in range(0, count, rows)]
 
 
 def split(kernel, count: int, *args) -> None:

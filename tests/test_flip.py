@@ -137,7 +137,7 @@ def test_water_leaving_a_sharp_edged_opening_is_not_held_back_by_suction():
         for _ in range(int(round(case.seconds / sim.dt))):
             sim.step()
             probe.after_step(sim)
-            lowest = min(lowest, float(sim.fluid.pressure.min()) / (9.81 * sim.dt))  # in cells of water
+            lowest = min(lowest, float(sim.fluid.pressure_field().min()) / (9.81 * sim.dt))  # in cells of water
         outcome[separation] = (lowest, probe.finish(sim)["speed_ratio"])
     assert outcome[0][0] < -2.0, outcome  # the scene does pull without it
     assert outcome[2][0] == 0.0, outcome
@@ -169,13 +169,41 @@ def test_losing_every_body_leaves_no_face_closed_behind():
     boxes = [{"kind": "box", "center": [x, 0.5], "size": [0.12, 0.12], "body": "dynamic", "density": 500.0}
              for x in (0.3, 0.7)]
     sim = Simulation(pool(1.0, 0.3, boxes))
+    static = _closed(Simulation(pool(1.0, 0.3, boxes)).fluid)  # before its first step: the walls' alone
     sim.run(0.2)
     assert (sim.fluid.u_owner >= 0).any()
     sim._lose_body(0)
     sim._lose_body(1)
     sim.step()
     assert not (sim.fluid.u_owner >= 0).any() and not (sim.fluid.v_owner >= 0).any()
-    assert np.array_equal(sim.fluid.solid, sim.fluid.solid_static)
+    assert all(np.array_equal(a, b) for a, b in zip(_closed(sim.fluid), static))
+
+
+def _closed(f):
+    return f.solid.copy(), f.owner.copy(), f.u_closed.copy(), f.u_owner.copy(), f.v_closed.copy(), f.v_owner.copy()
+
+
+def test_the_bodies_boxes_put_back_exactly_the_walls_cells_and_faces():
+    """The bodies' closed cells and faces are undone box by box, from what each box held before
+    (not from a copy of the whole grid). Two boxes side by side, their boxes overlapping, a wall
+    through them: undone last box first, every cell and face is the walls' own again."""
+    boxes = [{"kind": "box", "center": [x, 0.35], "size": [0.12, 0.12], "body": "dynamic", "density": 500.0}
+             for x in (0.42, 0.55)]
+    wall = {"kind": "box", "center": [0.5, 0.3], "size": [0.6, 0.02]}
+    sim = Simulation(pool(1.0, 0.3, boxes + [wall]))
+    static = _closed(Simulation(pool(1.0, 0.3, boxes + [wall])).fluid)
+    for _ in range(12):
+        sim.step()
+        f = sim.fluid
+        a, c = (box for box, _ in f.patches)
+        assert a[0] < c[1] and c[0] < a[1] and a[2] < c[3] and c[2] < a[3]  # the boxes overlap
+        now = _closed(f)
+        assert any(not np.array_equal(x, y) for x, y in zip(now, static))  # the bodies closed something
+        for box, saved in reversed(f.patches):
+            i0, i1, j0, j1 = box
+            for array, before, (di, dj) in zip(now, saved, ((0, 0), (0, 0), (1, 0), (1, 0), (0, 1), (0, 1))):
+                array[i0:i1 + di, j0:j1 + dj] = before
+        assert all(np.array_equal(x, y) for x, y in zip(now, static))
 
 
 def test_random_drags_of_the_crate_keep_the_water_bounded():

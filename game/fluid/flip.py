@@ -422,7 +422,7 @@ def _splat(field, weight, fx, fy, value):
 def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell):
     """Each particle's velocity onto the faces (bilinear weights; ``u``, ``v`` end as the weighted
     means), its weight onto the cells' centres (``mass``: particles per cell) and its cell
-    (``cell[i, j]`` counts the particles in it)."""
+    (``cell[i, j]`` is 1 where a particle lies in it)."""
     u[:, :] = 0.0
     uw[:, :] = 0.0
     v[:, :] = 0.0
@@ -445,7 +445,7 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
         ci = int(math.floor(x))
         cj = int(math.floor(y))
         if 0 <= ci < nx and 0 <= cj < ny:
-            cell[ci, cj] += 1
+            cell[ci, cj] = 1
     for i in range(nx + 1):
         for j in range(ny):
             if uw[i, j] > 0.0:
@@ -749,7 +749,7 @@ def _solve(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, 
 
 @nb.njit(cache=True, _nrt=False)
 def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
-            rest_mass, share, correction, tolerance, max_iterations, separation, fluid, pressure, index, ci, cj, left,
+            rest_mass, share, correction, tolerance, max_iterations, separation, fluid, index, ci, cj, left,
             right, down, up, group, queue, agg, diag, rhs, x, res, z, d, az, entry_cell, entry_body, entry_w,
             entry_shift, wr, wu, level_start, cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx,
             body_inverse, body_previous, body_current, body_sum, scale, result):
@@ -808,9 +808,6 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             water = m
             worst = excess_worst
             total = excess_total
-        if attempt > 0:  # the last solve's pressure (where it pushed) as the first guess
-            for k in range(m):
-                x[k] = pressure[ci[k], cj[k]]
         spent, relative = _solve(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, diag, rhs, x, res,
                                  z, d, az, entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale,
                                  attempt > 0, agg, level_start, cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr,
@@ -826,34 +823,36 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             if x[k] < 0.0:
                 fluid[ci[k], cj[k]] = 2
                 opened += 1
-            pressure[ci[k], cj[k]] = max(x[k], 0.0)
         if opened == 0:
             break
-    for i in range(nx):
-        for j in range(ny):
-            pressure[i, j] = 0.0
-    for k in range(m):
-        pressure[ci[k], cj[k]] = x[k]
+        # the last solve's pressure (where it pushed) as the next one's first guess: the cells still
+        # water keep their order, so their values close up in x
+        kept = 0
+        for k in range(m):
+            if fluid[ci[k], cj[k]] == 1:
+                x[kept] = max(x[k], 0.0)
+                kept += 1
+    # the pressure where it pushes, from the last solve (its cells are the ones ``fluid`` marks 1)
     for i in range(1, nx):
         for j in range(ny):
             if u_closed[i, j]:
                 continue
             if fluid[i - 1, j] == 1 and fluid[i, j] == 1:
-                u[i, j] -= pressure[i, j] - pressure[i - 1, j]
+                u[i, j] -= x[index[i, j]] - x[index[i - 1, j]]
             elif fluid[i - 1, j] == 1:
-                u[i, j] += pressure[i - 1, j] / _theta(mass, rest_mass, share, i - 1, j)
+                u[i, j] += x[index[i - 1, j]] / _theta(mass, rest_mass, share, i - 1, j)
             elif fluid[i, j] == 1:
-                u[i, j] -= pressure[i, j] / _theta(mass, rest_mass, share, i, j)
+                u[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
         for j in range(1, ny):
             if v_closed[i, j]:
                 continue
             if fluid[i, j - 1] == 1 and fluid[i, j] == 1:
-                v[i, j] -= pressure[i, j] - pressure[i, j - 1]
+                v[i, j] -= x[index[i, j]] - x[index[i, j - 1]]
             elif fluid[i, j - 1] == 1:
-                v[i, j] += pressure[i, j - 1] / _theta(mass, rest_mass, share, i, j - 1)
+                v[i, j] += x[index[i, j - 1]] / _theta(mass, rest_mass, share, i, j - 1)
             elif fluid[i, j] == 1:
-                v[i, j] -= pressure[i, j] / _theta(mass, rest_mass, share, i, j)
+                v[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
         for j in range(ny):
             if fluid[i, j] == 2:  # an opened cell holds water for the faces' extrapolation
@@ -1261,31 +1260,42 @@ def _sample(field, fx, fy):
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
-def to_particles(start, stop, position, previous, velocity, target, new_velocity, ox, oy, dx, dt, u, v, du, dv,
-                 flip):
+def _carried(previous, p, ox, oy, dx, dt, u, v):
+    """Where the field carries particle ``p`` from ``previous`` in ``dt`` (midpoint rule), and the
+    field's velocity where it starts (x, y, u, v)."""
+    inv = 1.0 / dx
+    x = (previous[p, 0] - ox) * inv
+    y = (previous[p, 1] - oy) * inv
+    gu = _sample(u, x, y - 0.5)
+    gv = _sample(v, x - 0.5, y)
+    mx = x + 0.5 * dt * gu * inv
+    my = y + 0.5 * dt * gv * inv
+    return previous[p, 0] + dt * _sample(u, mx, my - 0.5), previous[p, 1] + dt * _sample(v, mx - 0.5, my), gu, gv
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v, du, dv, flip):
     """Each particle's new velocity (FLIP: its own plus the field's change, blended with the field's
     own, PIC) and its move with the field from where it started (midpoint rule)."""
     inv = 1.0 / dx
     for p in range(start, stop):
+        tx, ty, gu, gv = _carried(previous, p, ox, oy, dx, dt, u, v)
         x = (previous[p, 0] - ox) * inv
         y = (previous[p, 1] - oy) * inv
-        gu = _sample(u, x, y - 0.5)
-        gv = _sample(v, x - 0.5, y)
         new_velocity[p, 0] = flip * (velocity[p, 0] + _sample(du, x, y - 0.5)) + (1.0 - flip) * gu
         new_velocity[p, 1] = flip * (velocity[p, 1] + _sample(dv, x - 0.5, y)) + (1.0 - flip) * gv
-        mx = x + 0.5 * dt * gu * inv
-        my = y + 0.5 * dt * gv * inv
-        target[p, 0] = previous[p, 0] + dt * _sample(u, mx, my - 0.5)
-        target[p, 1] = previous[p, 1] + dt * _sample(v, mx - 0.5, my)
-        position[p, 0] = target[p, 0]
-        position[p, 1] = target[p, 1]
+        position[p, 0] = tx
+        position[p, 1] = ty
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
-def keep_unstopped(start, stop, position, target, velocity, new_velocity):
-    """A particle the swept clamp left where the field moved it keeps its FLIP velocity."""
+def keep_unstopped(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v):
+    """A particle the swept clamp left where the field moved it keeps its FLIP velocity. (Where the
+    field moved it is worked out again, the same arithmetic on the same values: kept, it took 16
+    bytes a particle.)"""
     for p in range(start, stop):
-        if position[p, 0] == target[p, 0] and position[p, 1] == target[p, 1]:
+        tx, ty, _, _ = _carried(previous, p, ox, oy, dx, dt, u, v)
+        if position[p, 0] == tx and position[p, 1] == ty:
             velocity[p, 0] = new_velocity[p, 0]
             velocity[p, 1] = new_velocity[p, 1]
 
@@ -1329,33 +1339,28 @@ class FlipSolver:
         self.origin = (float(lower[0]), float(lower[1]))
         self.nx = nx = max(2, int(math.ceil((upper[0] - lower[0]) / dx)))
         self.ny = ny = max(2, int(math.ceil((upper[1] - lower[1]) / dx)))
-        self.solid_static = np.zeros((nx, ny), np.int8)
+        self.solid = np.zeros((nx, ny), np.int8)
         # the body that closes a cell or face (-1: none or static), two bytes while they fit
         owner_type = np.int16 if colliders.body.max(initial=-1) < np.iinfo(np.int16).max else np.int32
-        self.owner_static = np.full((nx, ny), -1, owner_type)
-        self.u_closed_static = np.zeros((nx + 1, ny), np.int8)
-        self.u_owner_static = np.full((nx + 1, ny), -1, owner_type)
-        self.v_closed_static = np.zeros((nx, ny + 1), np.int8)
-        self.v_owner_static = np.full((nx, ny + 1), -1, owner_type)
+        self.owner = np.full((nx, ny), -1, owner_type)
+        self.u_closed = np.zeros((nx + 1, ny), np.int8)
+        self.u_owner = np.full((nx + 1, ny), -1, owner_type)
+        self.v_closed = np.zeros((nx, ny + 1), np.int8)
+        self.v_owner = np.full((nx, ny + 1), -1, owner_type)
         c = colliders
         none_moving = np.zeros(0, np.int64)
         self.no_bodies = np.zeros((1, 4))
-        classify(0, nx, 0, ny, self.origin[0], self.origin[1], dx, nx, ny, self.solid_static, self.owner_static,
-                 self.u_closed_static, self.u_owner_static, self.v_closed_static, self.v_owner_static, *self._shapes(c),
-                 c.cell_start, c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
-                 self.no_bodies)
+        classify(0, nx, 0, ny, self.origin[0], self.origin[1], dx, nx, ny, self.solid, self.owner, self.u_closed,
+                 self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), c.cell_start, c.cell_shapes,
+                 c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving, self.no_bodies)
         self.share = np.ones((nx, ny), np.float32)  # single precision (7 digits) holds a share
         open_share(self.origin[0], self.origin[1], dx, nx, ny, self.share, *self._shapes(c), c.cell_start,
                    c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
                    self.no_bodies)
-        self.no_static = np.zeros_like(c.cell_start)
-        self.solid = self.solid_static.copy()
-        self.owner = self.owner_static.copy()
-        self.u_closed = self.u_closed_static.copy()
-        self.u_owner = self.u_owner_static.copy()
-        self.v_closed = self.v_closed_static.copy()
-        self.v_owner = self.v_owner_static.copy()
-        self.bodies_closed = False  # whether the arrays above hold faces that bodies closed
+        self.no_static = np.zeros(2, c.cell_start.dtype)  # a raster of one empty cell: the bodies' own shapes
+        # the static cells and faces of each box the bodies were closed in, to put back before they
+        # are closed again, last box first (a whole static copy of the six arrays took 12 bytes a particle)
+        self.patches: list[tuple[tuple[int, int, int, int], tuple[np.ndarray, ...]]] = []
         self.cover = np.zeros(0, np.float32)  # how much of each face near a body it covers, box by box
         self.box = np.zeros((1, 6), np.int64)  # per body: its box's first column and row, size, cover offsets
         self.u = np.zeros((nx + 1, ny))
@@ -1367,9 +1372,8 @@ class FlipSolver:
         self.vw = self.v_old
         self.v_known = np.zeros((nx, ny + 1), np.int8)
         self.mass = np.zeros((nx, ny), np.float32)  # a few particles' weights: single precision holds them
-        self.cell = np.zeros((nx, ny), np.int32)
+        self.cell = np.zeros((nx, ny), np.int8)  # which cells hold a particle (the solve asks no more)
         self.fluid = np.zeros((nx, ny), np.int8)
-        self.pressure = np.zeros((nx, ny))
         self.index = np.zeros((nx, ny), np.int32)
         self.system = self._system(0)
         self.blocks = np.full((nx // 2 + 1, ny // 2 + 1), -1, np.int32)  # a level's 2 x 2 blocks, while it is made
@@ -1380,8 +1384,13 @@ class FlipSolver:
 
     @staticmethod
     def _system(size: int):
-        """The solve's arrays for ``size`` water cells (there are never more than particles)."""
-        return tuple(np.zeros(size, np.int32) for _ in range(9)) + tuple(np.zeros(size) for _ in range(7))
+        """The solve's arrays for ``size`` water cells (there are never more than particles). The
+        sealed groups' search (``group``, ``queue``) runs before the solve's residual and
+        preconditioned residual are written, in their memory."""
+        ci, cj, left, right, down, up, agg = (np.zeros(size, np.int32) for _ in range(7))
+        diag, rhs, x, res, z, d, az = (np.zeros(size) for _ in range(7))
+        group, queue = res.view(np.int32)[:size], z.view(np.int32)[:size]
+        return ci, cj, left, right, down, up, group, queue, agg, diag, rhs, x, res, z, d, az
 
     def _levels(self, size: int):
         """The multigrid levels' arrays for ``size`` water cells: a level has about a quarter of the
@@ -1404,22 +1413,21 @@ class FlipSolver:
         if capacity <= self.capacity:
             return
         self.capacity = capacity
-        self.target = np.zeros((capacity, 2))
         self.new_velocity = np.zeros((capacity, 2), np.float32)  # a velocity to 7 digits
+
+    def _box(self, i0: int, i1: int, j0: int, j1: int) -> tuple[np.ndarray, ...]:
+        """Views of what ``classify`` over the cells ``[i0, i1) x [j0, j1)`` may write."""
+        return (self.solid[i0:i1, j0:j1], self.owner[i0:i1, j0:j1], self.u_closed[i0:i1 + 1, j0:j1],
+                self.u_owner[i0:i1 + 1, j0:j1], self.v_closed[i0:i1, j0:j1 + 1], self.v_owner[i0:i1, j0:j1 + 1])
 
     def _close_bodies(self, body_current) -> None:
         """The static faces again, then those the moving bodies close now (each in its box). Once
         the last moving body is gone (lost: out of the world), the static faces alone, for good."""
         c = self.colliders
-        if c.moving.shape[0] == 0 and not self.bodies_closed:
-            return
-        self.bodies_closed = c.moving.shape[0] > 0
-        self.solid[:] = self.solid_static
-        self.owner[:] = self.owner_static
-        self.u_closed[:] = self.u_closed_static
-        self.u_owner[:] = self.u_owner_static
-        self.v_closed[:] = self.v_closed_static
-        self.v_owner[:] = self.v_owner_static
+        for box, saved in reversed(self.patches):  # a box saved after another over it holds the other's marks
+            for view, before in zip(self._box(*box), saved):
+                view[...] = before
+        self.patches = []
         if c.moving.shape[0] == 0:
             return
         dx = self.kernel_radius
@@ -1442,16 +1450,17 @@ class FlipSolver:
             width, height = i1 - i0, j1 - j0
             self.box[q] = (i0, j0, width, height, size, size + (width + 1) * height * COVER)
             size += ((width + 1) * height + width * (height + 1)) * COVER
+            self.patches.append(((i0, i1, j0, j1), tuple(view.copy() for view in self._box(i0, i1, j0, j1))))
             classify(i0, i1, j0, j1, ox, oy, dx, self.nx, self.ny, self.solid, self.owner, self.u_closed,
                      self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), self.no_static, c.cell_shapes,
-                     c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
+                     c.origin[0], c.origin[1], 1.0 / c.cell_size, 1, 1, c.moving, body_current)
         if len(self.cover) < size:
             self.cover = np.zeros(size + size // 4, np.float32)
         self.cover[:size] = 0.0
         for q in bodies:  # once every body's cells are marked
             cover_faces(q, ox, oy, dx, self.nx, self.ny, self.solid, self.u_closed, self.u_owner, self.v_closed,
                         self.v_owner, self.cover, self.box, *self._shapes(c), self.no_static, c.cell_shapes,
-                        c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, body_current)
+                        c.origin[0], c.origin[1], 1.0 / c.cell_size, 1, 1, c.moving, body_current)
         owned = 2 * (int(np.count_nonzero(self.u_owner >= 0)) + int(np.count_nonzero(self.v_owner >= 0)))
         if len(self.entries[0]) < owned:
             self.entries = self._entries(owned)
@@ -1501,8 +1510,8 @@ class FlipSolver:
         known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
                     self.v_known, self.fluid, self.cell, self.solid, 2)
         extrapolate(nx, ny, self.u_old, self.u_known, self.v_old, self.v_known, 2)
-        split(to_particles, n, particles.position, particles.previous, particles.velocity, self.target,
-              self.new_velocity, ox, oy, dx, dt, self.u, self.v, self.u_old, self.v_old, self.flip)
+        split(to_particles, n, particles.position, particles.previous, particles.velocity, self.new_velocity, ox, oy,
+              dx, dt, self.u, self.v, self.u_old, self.v_old, self.flip)
         if moving and impulse is not None:
             impulse[:self.body_sum.shape[0], 0:3] += self.body_sum
 
@@ -1517,11 +1526,19 @@ class FlipSolver:
         project(self.nx, self.ny, self.origin[0], self.origin[1], dx, dt, self.gravity[0], self.gravity[1], self.u,
                 self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner, self.cover, self.box, self.solid,
                 self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance, self.iterations,
-                self.separation, self.fluid, self.pressure, self.index, *self.system, *self.entries, *self.weights,
+                self.separation, self.fluid, self.index, *self.system, *self.entries, *self.weights,
                 *self.levels, body_inverse, body_previous, body_current, self.body_sum, density * dx * dx, self.result)
+
+    def pressure_field(self) -> np.ndarray:
+        """The last solve's pressure on the cells (in units of ``p dt / (rho dx)``, 0 off its cells),
+        made when asked for: the solve keeps it in its cells' order only."""
+        field = np.zeros((self.nx, self.ny))
+        wet = self.index >= 0
+        field[wet] = self.system[11][self.index[wet]]
+        return field
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
         """After the clamp and ``v = (x - x_prev) / dt``: the particles it did not stop keep their
         FLIP velocity (module docstring, 5)."""
-        split(keep_unstopped, particles.count, particles.position, self.target, particles.velocity,
-              self.new_velocity)
+        split(keep_unstopped, particles.count, particles.position, particles.previous, particles.velocity,
+              self.new_velocity, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.v)

@@ -27,6 +27,7 @@ import numpy as np
 import pymunk
 
 from game.physics.world import COLLISION_SLOP
+from game.threads import blocks
 
 SAMPLES = (0.1, 0.5, 0.9)  # where along a face its gap is measured
 FACING = -0.7  # the static surface's normal against the face's outward normal: at most this cosine
@@ -63,15 +64,28 @@ class Columns:
     def __init__(self, position: np.ndarray, spacing: float, up):
         self.spacing = spacing
         self.up = up
-        u = position[:, 0] * up[0] + position[:, 1] * up[1]  # height
-        w = position[:, 1] * up[0] - position[:, 0] * up[1]  # across
-        self.lo = (float(w.min()) - spacing, float(u.min()) - spacing)
-        w -= self.lo[0]
-        w /= spacing
-        self.cols = w.astype(np.int32)
-        u -= self.lo[1]
-        u /= spacing
-        self.rows = u.astype(np.int32)
+        n = len(position)
+        low = [math.inf, math.inf]
+        for lo, hi in blocks(n):  # a block at a time: whole columns of temporaries weighed 32 bytes a particle
+            u, w = self._frame(position[lo:hi])
+            low = [min(low[0], float(w.min())), min(low[1], float(u.min()))]
+        self.lo = (low[0] - spacing, low[1] - spacing)
+        self.cols = np.empty(n, np.int32)
+        self.rows = np.empty(n, np.int32)
+        for lo, hi in blocks(n):
+            u, w = self._frame(position[lo:hi])
+            w -= self.lo[0]
+            w /= spacing
+            np.copyto(self.cols[lo:hi], w, casting="unsafe")  # toward zero, as astype
+            u -= self.lo[1]
+            u /= spacing
+            np.copyto(self.rows[lo:hi], u, casting="unsafe")
+
+    def _frame(self, position):
+        """Height and distance across of each of ``position``."""
+        up = self.up
+        return (position[:, 0] * up[0] + position[:, 1] * up[1],
+                position[:, 1] * up[0] - position[:, 0] * up[1])
 
     def cell(self, point):
         u = point[0] * self.up[0] + point[1] * self.up[1]
