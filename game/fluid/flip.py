@@ -1259,7 +1259,7 @@ def _sample(field, fx, fy):
             + (1.0 - tx) * ty * field[i, j + 1] + tx * ty * field[i + 1, j + 1])
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, nogil=True, _nrt=False, inline="always")
 def _carried(previous, p, ox, oy, dx, dt, u, v):
     """Where the field carries particle ``p`` from ``previous`` in ``dt`` (midpoint rule), and the
     field's velocity where it starts (x, y, u, v)."""
