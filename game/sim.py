@@ -285,6 +285,7 @@ class Simulation:
         # a grid solver (flip) has no particle pairs: no neighbour grid (its cells' starts took 13
         # resident bytes a particle in the 10k dam break)
         self.on_grid = getattr(self.fluid, "uses_colliders", False)
+        self.fluid_sets_velocity = getattr(self.fluid, "sets_velocity", False)  # v after the clamp (viscosity)
         self.grid = None if self.on_grid else Grid(lower, upper, h)
         shapes = [(shape, -1, group) for shape, group in self.world.static_shapes]
         for q, body in enumerate(self.world.bodies):
@@ -628,7 +629,8 @@ class Simulation:
         keep[:n] = True
         doomed = self._screen(keep, n)
         self._sweep(p.position, p.previous, n, previous, current, self.hit_body, self.hit_move)
-        update_velocity(p.position, p.previous, p.velocity, n, dt)
+        if not self.fluid_sets_velocity:
+            update_velocity(p.position, p.previous, p.velocity, n, dt)
         self.fluid.viscosity(p, self.grid, dt, p.awake)
         if self.has_bodies and not self.on_grid:  # a grid solver's pressure gave the bodies their share
             self._couple(n, dt, current, keep)

@@ -33,7 +33,8 @@ One step (the Simulation's substep, after the prediction ``v += g dt, x += v dt`
 4. each particle's velocity becomes ``flip`` x (its own + the field's change) + (1 - ``flip``) x
    the field, and it moves with the field (midpoint rule) from where it started;
 5. after the Simulation's swept clamp, a particle the clamp did not stop keeps that velocity
-   (:meth:`FlipSolver.viscosity`); a stopped one keeps the clamp's.
+   (:meth:`FlipSolver.viscosity`, which sets every velocity); a stopped one gets the clamp's,
+   ``v = (x - x_prev) / dt``.
 
 Every kernel is a serial loop or gathers only: the same bits for any thread count.
 """
@@ -1259,45 +1260,40 @@ def _sample(field, fx, fy):
             + (1.0 - tx) * ty * field[i, j + 1] + tx * ty * field[i + 1, j + 1])
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False, inline="always")
-def _carried(previous, p, ox, oy, dx, dt, u, v):
-    """Where the field carries particle ``p`` from ``previous`` in ``dt`` (midpoint rule), and the
-    field's velocity where it starts (x, y, u, v)."""
-    inv = 1.0 / dx
-    x = (previous[p, 0] - ox) * inv
-    y = (previous[p, 1] - oy) * inv
-    gu = _sample(u, x, y - 0.5)
-    gv = _sample(v, x - 0.5, y)
-    mx = x + 0.5 * dt * gu * inv
-    my = y + 0.5 * dt * gv * inv
-    return previous[p, 0] + dt * _sample(u, mx, my - 0.5), previous[p, 1] + dt * _sample(v, mx - 0.5, my), gu, gv
-
-
 @nb.njit(cache=True, nogil=True, _nrt=False)
 def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v, du, dv, flip):
     """Each particle's new velocity (FLIP: its own plus the field's change, blended with the field's
-    own, PIC) and its move with the field from where it started (midpoint rule)."""
+    own, PIC) and its move with the field from where it started (midpoint rule). Until the clamp's
+    result is settled (``settle_velocity``) ``velocity`` holds where the field moved it: the old
+    velocity is read here, and the new one is made from the clamp's result."""
     inv = 1.0 / dx
     for p in range(start, stop):
-        tx, ty, gu, gv = _carried(previous, p, ox, oy, dx, dt, u, v)
         x = (previous[p, 0] - ox) * inv
         y = (previous[p, 1] - oy) * inv
+        gu = _sample(u, x, y - 0.5)
+        gv = _sample(v, x - 0.5, y)
         new_velocity[p, 0] = flip * (velocity[p, 0] + _sample(du, x, y - 0.5)) + (1.0 - flip) * gu
         new_velocity[p, 1] = flip * (velocity[p, 1] + _sample(dv, x - 0.5, y)) + (1.0 - flip) * gv
-        position[p, 0] = tx
-        position[p, 1] = ty
+        mx = x + 0.5 * dt * gu * inv
+        my = y + 0.5 * dt * gv * inv
+        velocity[p, 0] = previous[p, 0] + dt * _sample(u, mx, my - 0.5)
+        velocity[p, 1] = previous[p, 1] + dt * _sample(v, mx - 0.5, my)
+        position[p, 0] = velocity[p, 0]
+        position[p, 1] = velocity[p, 1]
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
-def keep_unstopped(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v):
-    """A particle the swept clamp left where the field moved it keeps its FLIP velocity. (Where the
-    field moved it is worked out again, the same arithmetic on the same values: kept, it took 16
-    bytes a particle.)"""
+def settle_velocity(start, stop, position, previous, velocity, new_velocity, dt):
+    """After the clamp: a particle it left where the field moved it (``velocity`` holds where that
+    was) keeps its FLIP velocity; one it stopped gets ``v = (x - x_prev) / dt``."""
+    inv = 1.0 / dt
     for p in range(start, stop):
-        tx, ty, _, _ = _carried(previous, p, ox, oy, dx, dt, u, v)
-        if position[p, 0] == tx and position[p, 1] == ty:
+        if position[p, 0] == velocity[p, 0] and position[p, 1] == velocity[p, 1]:
             velocity[p, 0] = new_velocity[p, 0]
             velocity[p, 1] = new_velocity[p, 1]
+        else:
+            velocity[p, 0] = (position[p, 0] - previous[p, 0]) * inv
+            velocity[p, 1] = (position[p, 1] - previous[p, 1]) * inv
 
 
 class FlipSolver:
@@ -1311,6 +1307,9 @@ class FlipSolver:
 
     name = "flip"
     uses_colliders = True  # the Simulation calls attach() and passes the bodies' transforms to relax()
+    # the Simulation leaves the velocities after the clamp to viscosity(): until then the particles'
+    # velocity column holds where the field moved each one (the clamp's result is compared with it)
+    sets_velocity = True
 
     def __init__(self, spacing: float, params: dict[str, float]):
         self.spacing = float(spacing)
@@ -1538,7 +1537,7 @@ class FlipSolver:
         return field
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:
-        """After the clamp and ``v = (x - x_prev) / dt``: the particles it did not stop keep their
-        FLIP velocity (module docstring, 5)."""
-        split(keep_unstopped, particles.count, particles.position, particles.previous, particles.velocity,
-              self.new_velocity, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.v)
+        """After the clamp, in place of ``v = (x - x_prev) / dt`` (``sets_velocity``): the particles
+        it did not stop keep their FLIP velocity (module docstring, 5)."""
+        split(settle_velocity, particles.count, particles.position, particles.previous, particles.velocity,
+              self.new_velocity, dt)
