@@ -1101,9 +1101,10 @@ def _smooth(s, e, step, b, x, left, right, down, up, wr, wu, diag):
 @nb.njit(cache=True, inline="always")
 def _coarsest(s, e, b, x, left, right, down, up, wr, wu, diag):
     """The coarsest level's solve: ``COARSE_SWEEPS`` Gauss-Seidel sweeps each way (symmetric)."""
+    forward, backward = np.int64(1), np.int64(-1)  # (literals compile _smooth once more for each)
     for _ in range(COARSE_SWEEPS):
-        _smooth(s, e, 1, b, x, left, right, down, up, wr, wu, diag)
-        _smooth(s, e, -1, b, x, left, right, down, up, wr, wu, diag)
+        _smooth(s, e, forward, b, x, left, right, down, up, wr, wu, diag)
+        _smooth(s, e, backward, b, x, left, right, down, up, wr, wu, diag)
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
@@ -1184,8 +1185,9 @@ def _hierarchy(m, ci, cj, left, right, down, up, wr, wu, diag, agg, start, cmap,
     start[0] = 0
     if m <= COARSEST:
         return 1
-    end = _coarsen(0, m, ci, cj, left, right, down, up, wr, wu, diag, agg, cmap, 0, lci, lcj, lleft, lright, ldown,
-                   lup, lwr, lwu, ldiag)
+    first = np.int64(0)  # (a literal 0 compiled _coarsen once more, for that type)
+    end = _coarsen(first, m, ci, cj, left, right, down, up, wr, wu, diag, agg, cmap, first, lci, lcj, lleft, lright,
+                   ldown, lup, lwr, lwu, ldiag)
     if end < 0:
         return 1
     start[1] = end
@@ -1214,16 +1216,18 @@ def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, s
     a preconditioner for conjugate gradients. Returns z . res."""
     for k in range(m):
         z[k] = 0.0
+    # (literals would compile _smooth and _restrict once more for each: typed values, one signature)
+    first, forward, backward = np.int64(0), np.int64(1), np.int64(-1)
     if levels > 1:
-        _smooth(0, m, 1, res, z, left, right, down, up, wr, wu, diag)
+        _smooth(first, m, forward, res, z, left, right, down, up, wr, wu, diag)
         for c in range(start[levels - 1]):
             lb[c] = 0.0
             lx[c] = 0.0
-        _restrict(0, m, res, z, left, right, down, up, wr, wu, diag, agg, lb)
+        _restrict(first, m, res, z, left, right, down, up, wr, wu, diag, agg, lb)
         for level in range(1, levels - 1):
             s = start[level - 1]
             e = start[level]
-            _smooth(s, e, 1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
+            _smooth(s, e, forward, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
             _restrict(s, e, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag, lagg, lb)
         _coarsest(start[levels - 2], start[levels - 1], lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
         for level in range(levels - 2, 0, -1):
@@ -1232,13 +1236,13 @@ def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, s
             for k in range(s, e):
                 if lagg[k] >= 0:
                     lx[k] += OVERCORRECTION * lx[lagg[k]]
-            _smooth(s, e, -1, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
+            _smooth(s, e, backward, lb, lx, lleft, lright, ldown, lup, lwr, lwu, ldiag)
         for k in range(m):
             if agg[k] >= 0:
                 z[k] += OVERCORRECTION * lx[agg[k]]
-        _smooth(0, m, -1, res, z, left, right, down, up, wr, wu, diag)
+        _smooth(first, m, backward, res, z, left, right, down, up, wr, wu, diag)
     else:
-        _coarsest(0, m, res, z, left, right, down, up, wr, wu, diag)
+        _coarsest(first, m, res, z, left, right, down, up, wr, wu, diag)
     total = 0.0
     for k in range(m):
         total += z[k] * res[k]
