@@ -1051,11 +1051,13 @@ def _compile(solvers, part: str = "all") -> None:
     bodies, an open world: a closed world's walls are polygons; an empty vertex array has the type
     of a full one, so every other kernel's signature is the same), and its ``rest`` builds a scene
     with polygons last, by when the other process has left those functions in the cache (both
-    processes had compiled them, 1.3 s each). A grid solver's ``sweep`` builds them, as its
-    ``rest`` is the longer half."""
+    processes had compiled them, 1.3 s each). A grid solver's ``rest`` builds them: it compiles the
+    distance functions for the clamp anyway, and since the multigrid its ``sweep`` (the pressure
+    solve) is the longer half (CPU time on an empty cache, a slow hour: 17.6 and 18.5 s against 21.4
+    and 19.3 with the polygons in the ``sweep``, which compiled those functions a second time)."""
     grid_solvers = {s for s in solvers or SOLVERS if _on_grid(s)}
     for solver in solvers or SOLVERS:
-        polygons = part == "all" or (part == "sweep" and solver in grid_solvers)
+        polygons = part == "all" or (part == "rest" and solver in grid_solvers)
         sim = Simulation(_warm_up_level(polygons, closed=part == "all"), solver=solver)
         if part == "sweep":
             if sim.on_grid:
