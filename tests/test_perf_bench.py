@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from game.bench.perf import PHASES, dam_break, run, time_frames
+from game.bench.perf import PHASES, dam_break, run, time_frames, write_report
 from game.level import parse_level
 from game.sim import Simulation
 
@@ -67,6 +67,14 @@ def test_bench_perf_writes_its_report(tmp_path):
     for name in ("ms-per-frame.png", "us-per-particle-step.png", "phases.png"):
         assert (folder / name).stat().st_size > 1000
     assert out["summary"]["clavet"]["scaling_ratio"] > 0 and out["summary"]["pbf"]["scaling_ratio"] > 0
+    # a memory probe whose warm-up compiled (its cache empty or stale) is marked as not comparable
+    assert ("Not comparable" in table) == any(r["compiled_kernels"] for r in data["memory"])
+    data["memory"][0]["compiled_kernels"] = 3
+    write_report(str(folder), data)
+    assert "compiled kernels in the probes of clavet at " in (folder / "results.md").read_text()
+    data["memory"][0]["compiled_kernels"] = 0
+    write_report(str(folder), data)
+    assert "Not comparable" not in (folder / "results.md").read_text()
 
 
 def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monkeypatch):

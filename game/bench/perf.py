@@ -244,7 +244,9 @@ def memory_probe(count: int, solver: str | None = None, flow_times: float = MEMO
     from game.sim import Simulation, warm_up
 
     level = parse_level(dam_break(count, bodies=3, solver=solver), "memory")
-    warm_up([level.fluid.solver])  # its own solver's kernels, as a process that plays the scene loads
+    # its own solver's kernels, as a process that plays the scene loads them (one that compiles
+    # them instead keeps what the compile left: Clavet read 350 bytes a particle at 10k against 281)
+    compiled = warm_up([level.fluid.solver])
     # the warm-up's scenes leave freed memory resident; handed back first, every page the scene
     # touches counts (without this, a scene that happened to reuse them read anywhere from 40 to 320)
     _release_free_memory()
@@ -260,7 +262,8 @@ def memory_probe(count: int, solver: str | None = None, flow_times: float = MEMO
     after = _rss_bytes() - before
     n = sim.particles.count
     return {"particles": n, "rss_growth_bytes": after, "bytes_per_particle": after / max(n, 1),
-            "first_steps_bytes_per_particle": first / max(n, 1), "simulated_seconds": sim.time}
+            "first_steps_bytes_per_particle": first / max(n, 1), "simulated_seconds": sim.time,
+            "compiled_kernels": compiled}
 
 
 def _python(code: str, env: dict | None = None, timeout: float = 900.0) -> dict:
@@ -492,6 +495,11 @@ def write_report(folder: str, data: dict) -> None:
               "Resident memory the dam break adds in a fresh process once its own solver's kernels are loaded "
               f"and freed memory handed back, after {MEMORY_FLOW_TIMES:g} collapse times sqrt(a / g) of the "
               "column (the bytes a particle), and after its first 4 steps.", ""]
+    compiling = [r for r in data["memory"] if r.get("compiled_kernels")]
+    if compiling:
+        lines += ["Not comparable: the warm-up compiled kernels in the probes of "
+                  + ", ".join(f"{r['solver']} at {r['particles']:,}" for r in compiling)
+                  + " (an empty or stale numba cache), and what a compile leaves is counted with the scene.", ""]
     st = data["startup"]
     lines += ["## Start-up (fresh process to the first frame of 01-vessels)", "",
               f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled; "
