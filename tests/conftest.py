@@ -32,12 +32,12 @@ def run_json(*args, env=None):
 
 @pytest.fixture(autouse=True)
 def no_pending_preparation():
-    """Each test starts with no kernel preparation pending (``game.app.loading.pending()`` is
+    """Each test starts with no kernel preparation pending (``game.app.preparation.pending()`` is
     process-wide: one a test left behind would make another's level wait for it)."""
     yield
-    loading = sys.modules.get("game.app.loading")
-    if loading is not None:
-        loading._running.clear()
+    preparation = sys.modules.get("game.app.preparation")
+    if preparation is not None:
+        preparation._running.clear()
 
 
 @pytest.fixture

@@ -22,7 +22,8 @@ import game.level  # noqa: E402
 from game.app import editor_model as em  # noqa: E402
 from game.app.editor import EditorPlayView, EditorView  # noqa: E402
 from game.app.editor_model import Ref, open_for_editing  # noqa: E402
-from game.app.loading import LoadingView, Preparation  # noqa: E402
+from game.app.loading import LoadingView  # noqa: E402
+from game.app.preparation import Preparation  # noqa: E402
 from game.cli import main  # noqa: E402
 from game.level import BlockEmitter, Collider, Fluid, Level, StreamEmitter, World, Zone, load_level  # noqa: E402
 

@@ -20,16 +20,9 @@ from conftest import run_cli  # noqa: E402
 
 from game.app.campaign import Progress, campaign_paths  # noqa: E402
 from game.app.clock import StepClock  # noqa: E402
-from game.app.loading import (  # noqa: E402
-    DRAW_SECONDS,
-    SOFTWARE_DRAW_SECONDS,
-    LoadingView,
-    Preparation,
-    pending,
-    software_rendered,
-    solver_order,
-)
+from game.app.loading import DRAW_SECONDS, SOFTWARE_DRAW_SECONDS, LoadingView, software_rendered  # noqa: E402
 from game.app.play_view import WIN_LINGER_SECONDS, PlayView  # noqa: E402
+from game.app.preparation import Preparation, pending, solver_order  # noqa: E402
 from game.app.result_view import ResultView  # noqa: E402
 from game.app.select_view import ROW_FILL, ROW_SELECTED, LevelSelectView  # noqa: E402
 from game.cli import main  # noqa: E402
@@ -557,6 +550,29 @@ def test_play_opens_its_window_first_and_the_level_once_the_kernels_are_ready(tm
                           timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["0", "LoadingView", "PlayView"], proc.stdout + proc.stderr
+
+
+# the kernels' preparation: was arcade imported already when play started it?
+PREPARE_FIRST = """
+import sys
+import game.app.preparation as preparation
+def started(self, *args, **kwargs):
+    raise SystemExit(3 if "arcade" in sys.modules else 0)
+preparation.Preparation.__init__ = started
+import game.cli
+game.cli.main(["play", sys.argv[1]])
+"""
+
+
+def test_play_starts_the_kernels_before_it_imports_arcade(tmp_path, write_level):
+    """On an empty cache the compile is the first start's whole wait: it starts before arcade loads
+    (about half a second of a first start's, a window's process)."""
+    level = write_level(POOL)
+    env = dict(os.environ, ARCADE_HEADLESS="1", XDG_DATA_HOME=str(tmp_path))
+    env.setdefault("PYTHONPATH", str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.run([sys.executable, "-c", PREPARE_FIRST, str(level)], capture_output=True, text=True, env=env,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
 def test_play_and_edit_bad_input_is_one_line_and_exit_2(tmp_path, write_level, capsys, monkeypatch):

@@ -102,7 +102,7 @@ def play(args) -> int:
         solvers = [level.fluid.solver]
     else:  # the level list: its levels' most used solver first (the list opens once it is ready)
         from game.app.campaign import load_campaign
-        from game.app.loading import solver_order
+        from game.app.preparation import solver_order
 
         solvers = solver_order([entry.solver for entry in load_campaign(campaign)])
     preparation = None
@@ -112,9 +112,10 @@ def play(args) -> int:
 
         warm_up(solvers, notice=compile_notice)
     else:
-        from game.app.loading import Preparation
+        from game.app.preparation import Preparation
 
-        # the kernels compile (or load) from now on, while the window opens and shows the wait
+        # the kernels compile (or load) from now on, before arcade is imported: while it loads, and
+        # while the window opens and shows the wait
         preparation = Preparation(solvers, notice=compile_notice)
     try:
         window = _open_window("Splashbox", samples)
@@ -208,7 +209,7 @@ def edit(args) -> int:
         print("error: edit: no display to open the window on (DISPLAY is not set)", file=sys.stderr)
         return 1
 
-    from game.app.loading import Preparation, solver_order
+    from game.app.preparation import Preparation, solver_order
 
     # the kernels compile (or load) in the background while the window opens and the level is
     # edited, its own solver's first (F5 waits for that one), then the other particle solver (the

@@ -225,7 +225,7 @@ class EditorView(arcade.View):
     """The editor on ``opened`` (see :func:`game.app.editor_model.open_for_editing`).
 
     ``on_exit`` is called when the editor quits (default: close the window). ``preparation``
-    (a :class:`game.app.loading.Preparation`) is the simulation kernels' compile, running while
+    (a :class:`game.app.preparation.Preparation`) is the simulation kernels' compile, running while
     the level is edited: F5 before it is done waits for it in a
     :class:`~game.app.loading.LoadingView`.
     """

@@ -106,7 +106,8 @@ class LevelSelectView(arcade.View):
         if entry.error:
             self.message.text = entry.error
             return
-        from game.app.loading import LoadingView, pending
+        from game.app.loading import LoadingView
+        from game.app.preparation import pending
 
         def play():
             return PlayView(entry.path, campaign=self.paths, progress=self.progress, window=self.window)
