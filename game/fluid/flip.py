@@ -1537,7 +1537,8 @@ class FlipSolver:
         made when asked for: the solve keeps it in its cells' order only."""
         field = np.zeros((self.nx, self.ny))
         wet = self.index >= 0
-        field[wet] = self.system[11][self.index[wet]]
+        x = self.system[11]  # (_system's order: ci, cj, left, right, down, up, group, queue, agg, diag, rhs, x, ...)
+        field[wet] = x[self.index[wet]]
         return field
 
     def viscosity(self, particles, neighbours, dt: float, awake: np.ndarray) -> None:

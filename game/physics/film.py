@@ -67,13 +67,13 @@ class Columns:
         n = len(position)
         low = [math.inf, math.inf]
         for lo, hi in blocks(n):  # a block at a time: whole columns of temporaries weighed 32 bytes a particle
-            u, w = self._frame(position[lo:hi])
+            u, w = self._frame(position[lo:hi, 0], position[lo:hi, 1])
             low = [min(low[0], float(w.min())), min(low[1], float(u.min()))]
         self.lo = (low[0] - spacing, low[1] - spacing)
         self.cols = np.empty(n, np.int32)
         self.rows = np.empty(n, np.int32)
         for lo, hi in blocks(n):
-            u, w = self._frame(position[lo:hi])
+            u, w = self._frame(position[lo:hi, 0], position[lo:hi, 1])
             w -= self.lo[0]
             w /= spacing
             np.copyto(self.cols[lo:hi], w, casting="unsafe")  # toward zero, as astype
@@ -81,15 +81,13 @@ class Columns:
             u /= spacing
             np.copyto(self.rows[lo:hi], u, casting="unsafe")
 
-    def _frame(self, position):
-        """Height and distance across of each of ``position``."""
+    def _frame(self, x, y):
+        """Height and distance across of the point(s) (x, y)."""
         up = self.up
-        return (position[:, 0] * up[0] + position[:, 1] * up[1],
-                position[:, 1] * up[0] - position[:, 0] * up[1])
+        return x * up[0] + y * up[1], y * up[0] - x * up[1]
 
     def cell(self, point):
-        u = point[0] * self.up[0] + point[1] * self.up[1]
-        w = point[1] * self.up[0] - point[0] * self.up[1]
+        u, w = self._frame(point[0], point[1])
         return int(math.floor((w - self.lo[0]) / self.spacing)), int(math.floor((u - self.lo[1]) / self.spacing))
 
     def at(self, point) -> tuple[int, bool]:
