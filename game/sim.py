@@ -38,7 +38,7 @@ import game.jit  # noqa: F401  (numba's compile, faster: before any kernel compi
 from game.fluid.boundary import MAX_CONTACTS, Contacts
 from game.fluid.clavet import ClavetSolver, relaxation_passes
 from game.fluid.flip import FlipSolver
-from game.fluid.flip import project as pressure_solve
+from game.fluid.flip import solve_pressure as pressure_solve
 from game.fluid.grid import Grid
 from game.fluid.particles import Particles
 from game.fluid.pbf import PBFSolver, projection_passes
@@ -1034,6 +1034,32 @@ def _warm_up_level(polygons: bool, closed: bool):
     }, "<warm-up>")
 
 
+def _grid_half(solver: str) -> None:
+    """A grid solver's half of the first compile (:func:`_compile`'s ``sweep``): a block of water on
+    a grid without colliders, its transfers to the grid and back first (the other process comes to
+    them late, and loads them), then the pressure solve. No static shape closes a face, so none of
+    the clamp's distance functions compile here (the other process compiles them for the clamp and
+    the faces anyway: 4-5 s that both had paid). The field's steps between (the solids' velocity,
+    the extrapolation) are the other process's."""
+    level = _warm_up_level(polygons=False, closed=False)
+    fluid = SOLVERS[solver](level.fluid.spacing, resolve_params(solver, level.fluid.preset, {}))
+    width, height = level.world.size
+    margin = 2.0 * fluid.kernel_radius
+    lower, upper = (-margin, -margin), (width + margin, height + margin)
+    fluid.attach(ColliderSet([], lower, upper, max(margin, 0.05)), lower, upper, tuple(level.world.gravity),
+                 static=False)
+    nx, ny, x0, y0 = block_lattice(level.emitters[0], level.fluid.spacing)
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    particles = Particles(nx * ny, ("pressure", "calm"))
+    spacing = level.fluid.spacing
+    particles.add(np.column_stack([x0 + i.ravel() * spacing, y0 + j.ravel() * spacing]), np.zeros((nx * ny, 2)))
+    fluid._reserve(particles.capacity)
+    fluid.to_grid(particles)
+    fluid.to_particles(particles, DEFAULT_DT)
+    fluid._fit()
+    fluid.solve(DEFAULT_DT, fluid.no_bodies[:, :3], fluid.no_bodies, fluid.no_bodies, WATER_DENSITY)
+
+
 def _compile(solvers, part: str = "all") -> None:
     """Run the kernels of ``solvers`` on a tiny scene: ``all`` of them, the helper process's half
     (``sweep``) or this one's (``rest``). The halves are cut by the compile time they measured, the
@@ -1057,26 +1083,23 @@ def _compile(solvers, part: str = "all") -> None:
     and 19.3 with the polygons in the ``sweep``, which compiled those functions a second time)."""
     grid_solvers = {s for s in solvers or SOLVERS if _on_grid(s)}
     for solver in solvers or SOLVERS:
+        if part == "sweep" and solver in grid_solvers:
+            _grid_half(solver)
+            continue
         polygons = part == "all" or (part == "rest" and solver in grid_solvers)
         sim = Simulation(_warm_up_level(polygons, closed=part == "all"), solver=solver)
         if part == "sweep":
-            if sim.on_grid:
-                # a grid solver's own kernels are the larger share: its pressure solve here, the rest
-                # (the clamp among them) in the other process
-                f = sim.fluid
-                f.solve(sim.dt, sim.body_inverse, f.no_bodies, f.no_bodies, WATER_DENSITY)
-            else:
-                from game.fluid.kernels import density_errors
+            from game.fluid.kernels import density_errors
 
-                # first, two small kernels of the step that the other process comes to late (it then
-                # loads them): the halves even out
-                pair = np.zeros((1, 2))
-                update_velocity(pair, pair, pair, 1, sim.dt)
-                density_errors(np.zeros(1), 1, 1.0, np.ones(1, dtype=np.bool_))
-                p = sim.particles
-                sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
-                           sim.hit_move)
-                sim._contacts(p.count, sim.body_current)
+            # first, two small kernels of the step that the other process comes to late (it then
+            # loads them): the halves even out
+            pair = np.zeros((1, 2))
+            update_velocity(pair, pair, pair, 1, sim.dt)
+            density_errors(np.zeros(1), 1, 1.0, np.ones(1, dtype=np.bool_))
+            p = sim.particles
+            sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
+                       sim.hit_move)
+            sim._contacts(p.count, sim.body_current)
             continue
         if part == "rest" and sim.on_grid:
             sim.fluid.solve = lambda *args: None

@@ -4,9 +4,9 @@ The particle solvers (Clavet, PBF) make the water incompressible through its par
 or more neighbour passes a substep, and a substep that may move a particle only a share of the
 kernel radius. This solver carries the particles' velocities to the faces of a staggered grid of
 cells ``kernel_scale`` spacings wide, makes that velocity field divergence free there (one
-pressure solve over the water's cells, conjugate gradients with a modified incomplete Cholesky
-preconditioner), and brings the change back to the particles. A particle's part is two transfers
-to a few faces; the substep is limited by the cells a particle crosses (``cfl``, in cells).
+pressure solve over the water's cells, conjugate gradients with a multigrid preconditioner), and
+brings the change back to the particles. A particle's part is two transfers to a few faces; the
+substep is limited by the cells a particle crosses (``cfl``, in cells).
 
 The level's colliders are faces of the grid: a face is closed when the line between the centres
 of its two cells meets a collider or either centre lies inside one, found with the swept clamp's
@@ -578,12 +578,12 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
                 v_known[i, j] = 1 if vw[i, j] > 0.0 else 0
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
-def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
-              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs,
-              airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
-    """The pressure system over the cells ``fluid`` marks 1 (project's docstring): the cells'
-    numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
+@nb.njit(cache=True, _nrt=False)
+def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
+             rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs,
+             airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
+    """The pressure system over the cells ``fluid`` marks 1 (FlipSolver.solve's docstring): the
+    cells' numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
     the face a body leaves open, 1 where none covers it), diagonal and right-hand side and the body
     entries. ``airy`` gets each cell's open faces to the air. Returns the cells, the entries, and
     the cells' largest and summed excess of particles."""
@@ -690,10 +690,10 @@ def _assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed,
     return m, entries, worst, total
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
-def _solve(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, az, entries,
-           entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm, agg, level_start, cmap, lci, lcj,
-           lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx):
+@nb.njit(cache=True, _nrt=False)
+def solve_pressure(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, az,
+                   entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm, agg, level_start,
+                   cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx):
     """Conjugate gradients preconditioned by a multigrid V-cycle (``_hierarchy``, ``_precondition``:
     the iterations stay about as many however large the water), from x = 0 or (``warm``) from the x
     given, to a largest residual of ``tolerance`` times the right-hand side's; returns the
@@ -749,37 +749,8 @@ def _solve(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, 
 
 
 @nb.njit(cache=True, _nrt=False)
-def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
-            rest_mass, share, correction, tolerance, max_iterations, separation, fluid, index, ci, cj, left,
-            right, down, up, group, queue, agg, diag, rhs, x, res, z, d, az, entry_cell, entry_body, entry_w,
-            entry_shift, wr, wu, level_start, cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx,
-            body_inverse, body_previous, body_current, body_sum, scale, result):
-    """Make the water's cells divergence free: solve for the pressure (in units of
-    ``p dt / (rho dx)``) with conjugate gradients and a multigrid preconditioner (``_solve``; the
-    level arrays are its work space), air cells at zero pressure (a cell at
-    the free surface less than half full among them), closed faces without flow through them;
-    then subtract its gradient from the open faces next to water.
-
-    A dynamic body's faces (the parts of them it covers, ``cover``) are unknowns of the same solve
-    (the variational coupling of rigid bodies): the pressure in the water's cells beside them
-    changes the body's velocity by ``body_inverse`` (1 / mass, 1 / mass, 1 / moment) times its
-    impulse (``scale`` = rho dx^2 times the pressure, into the face), and the face then moves with
-    the body. The system stays
-    symmetric and positive: each body adds W^T M^-1 W to the cells' matrix. ``body_sum`` ends as
-    each body's impulse (x, y, torque); its closed faces move with its new velocity.
-
-    A cell holding more particles than ``rest_mass`` times its ``share`` (its centre's share of
-    them at rest, less what static solids take of its reach) is asked to expand by ``correction`` of
-    its excess this substep, and one inside the water with fewer to contract.
-
-    Water does not pull: after a solve, the cells it left at a negative pressure are opened to the
-    air and the solve runs again without them, up to ``separation`` times (an active set for
-    p >= 0). Where water leaves a wall's sharp edge or parts from a body, the solve would otherwise
-    hold it back with a suction (a jet leaving a sharp-edged opening read 0.81 of sqrt(2 g h)
-    without it, its upper edge slowed by a tension of 0.3 m of water at the lip; 0.84 with it).
-
-    ``result`` gets the conjugate gradient iterations (every solve's), the last solve's relative
-    residual, the largest and the mean excess density of the water's cells and the solves run."""
+def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid):
+    """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 elsewhere."""
     for i in range(nx):
         for j in range(ny):
             fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
@@ -792,47 +763,35 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
                     and u_owner[i, j] < 0 and u_owner[i + 1, j] < 0 and v_owner[i, j] < 0 and v_owner[i, j + 1] < 0
                     and _beside_air(i, j, nx, ny, cell, solid)):
                 fluid[i, j] = 0  # (the test reads the particle counts, not these marks)
-    iterations = 0
-    relative = 0.0
-    solves = 0
-    water = 0
-    worst = 0.0
-    total = 0.0
-    m = 0
-    entries = 0
-    for attempt in range(separation + 1):
-        m, entries, excess_worst, excess_total = _assemble(
-            nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
-            rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs, az,
-            entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
-        if attempt == 0:  # the density figures count every water cell
-            water = m
-            worst = excess_worst
-            total = excess_total
-        spent, relative = _solve(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, diag, rhs, x, res,
-                                 z, d, az, entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale,
-                                 attempt > 0, agg, level_start, cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr,
-                                 lwu, ldiag, lb, lx)
-        iterations += spent
-        solves += 1
-        if attempt == separation:
-            break
-        # water cannot pull: a cell the solve left under tension opens to the air, and the solve
-        # runs again without it (its particles fly on with the faces around them)
-        opened = 0
-        for k in range(m):
-            if x[k] < 0.0:
-                fluid[ci[k], cj[k]] = 2
-                opened += 1
-        if opened == 0:
-            break
-        # the last solve's pressure (where it pushed) as the next one's first guess: the cells still
-        # water keep their order, so their values close up in x
+
+
+@nb.njit(cache=True, _nrt=False)
+def open_tension(m, x, ci, cj, fluid):
+    """Water cannot pull: each of the ``m`` cells the solve left under tension (x < 0) opens to the
+    air (``fluid`` 2), and the solve is to run again without it (its particles fly on with the faces
+    around them), from the last solve's pressure where it pushed: the cells still water keep their
+    order, so their values close up in ``x``. Returns how many opened."""
+    opened = 0
+    for k in range(m):
+        if x[k] < 0.0:
+            fluid[ci[k], cj[k]] = 2
+            opened += 1
+    if opened > 0:
         kept = 0
         for k in range(m):
             if fluid[ci[k], cj[k]] == 1:
                 x[kept] = max(x[k], 0.0)
                 kept += 1
+    return opened
+
+
+@nb.njit(cache=True, _nrt=False)
+def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owner, mass, rest_mass, share, fluid,
+                   index, x, entries, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
+                   body_sum, scale):
+    """Subtract the last solve's pressure gradient (x, on the cells ``fluid`` marks 1) from the open
+    faces next to water; give each body its impulse (``body_sum``) and move its closed faces with
+    the velocity that gives."""
     # the pressure where it pushes, from the last solve (its cells are the ones ``fluid`` marks 1)
     for i in range(1, nx):
         for j in range(ny):
@@ -890,11 +849,6 @@ def project(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v
             if v_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 v[i, j] += body_sum[q, 1] * body_inverse[q, 1] + ox_of(i, ox, dx, body_current, q) * body_sum[q, 2] * \
                     body_inverse[q, 2]
-    result[0] = iterations
-    result[1] = relative
-    result[2] = worst
-    result[3] = total / water if water > 0 else 0.0
-    result[4] = solves
 
 
 @nb.njit(cache=True, inline="always")
@@ -1334,8 +1288,11 @@ class FlipSolver:
         self.colliders = None
         self.result = np.zeros(5)
 
-    def attach(self, colliders, lower, upper, gravity=(0.0, -9.81)) -> None:
-        """Lay the grid over ``lower``-``upper`` and close the faces the static colliders close."""
+    def attach(self, colliders, lower, upper, gravity=(0.0, -9.81), *, static: bool = True) -> None:
+        """Lay the grid over ``lower``-``upper`` and close the faces the static colliders close.
+        ``static`` False leaves them out (nothing closed, every cell's share 1): the first compile's
+        helper (``game.sim._compile``) compiles the grid's own kernels so, without the distance
+        functions of the clamp that the other process compiles anyway."""
         dx = self.kernel_radius
         self.gravity = (float(gravity[0]), float(gravity[1]))
         self.colliders = colliders
@@ -1353,13 +1310,15 @@ class FlipSolver:
         c = colliders
         none_moving = np.zeros(0, np.int64)
         self.no_bodies = np.zeros((1, 4))
-        classify(0, nx, 0, ny, self.origin[0], self.origin[1], dx, nx, ny, self.solid, self.owner, self.u_closed,
-                 self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), c.cell_start, c.cell_shapes,
-                 c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving, self.no_bodies)
         self.share = np.ones((nx, ny), np.float32)  # single precision (7 digits) holds a share
-        open_share(self.origin[0], self.origin[1], dx, nx, ny, self.share, *self._shapes(c), c.cell_start,
-                   c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
-                   self.no_bodies)
+        if static:
+            classify(0, nx, 0, ny, self.origin[0], self.origin[1], dx, nx, ny, self.solid, self.owner,
+                     self.u_closed, self.u_owner, self.v_closed, self.v_owner, *self._shapes(c), c.cell_start,
+                     c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
+                     self.no_bodies)
+            open_share(self.origin[0], self.origin[1], dx, nx, ny, self.share, *self._shapes(c), c.cell_start,
+                       c.cell_shapes, c.origin[0], c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, none_moving,
+                       self.no_bodies)
         self.no_static = np.zeros(2, c.cell_start.dtype)  # a raster of one empty cell: the bodies' own shapes
         # the static cells and faces of each box the bodies were closed in, to put back before they
         # are closed again, last box first (a whole static copy of the six arrays took 12 bytes a particle)
@@ -1472,7 +1431,6 @@ class FlipSolver:
               body_previous=None, body_current=None, body_inverse=None, impulse=None, density=1000.0) -> None:
         """One projection (module docstring, 1-4): moves the particles from ``previous`` with the
         field and adds the pressure on the bodies' faces to ``impulse``."""
-        n = particles.count
         self._reserve(particles.capacity)
         dx = self.kernel_radius
         ox, oy = self.origin
@@ -1480,13 +1438,8 @@ class FlipSolver:
         if body_current is not None:
             self._close_bodies(body_current)
         moving = body_current is not None and self.colliders.moving.shape[0] > 0
-        to_grid(n, particles.previous, particles.velocity, ox, oy, dx, nx, ny, self.u, self.uw, self.v, self.vw,
-                self.mass, self.cell)
-        wet = int(np.count_nonzero(self.cell))  # at least as many as the water's cells
-        if len(self.system[0]) < wet:
-            self.system = self._system(wet + wet // 4)
-            self.weights = (np.ones(wet + wet // 4), np.ones(wet + wet // 4))
-            self.levels = self._levels(wet + wet // 4)
+        self.to_grid(particles)
+        self._fit()
         if not moving:
             body_previous = body_current = self.no_bodies
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
@@ -1513,24 +1466,104 @@ class FlipSolver:
         known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
                     self.v_known, self.fluid, self.cell, self.solid, 2)
         extrapolate(nx, ny, self.u_old, self.u_known, self.v_old, self.v_known, 2)
-        split(to_particles, n, particles.position, particles.previous, particles.velocity, self.new_velocity, ox, oy,
-              dx, dt, self.u, self.v, self.u_old, self.v_old, self.flip)
+        self.to_particles(particles, dt)
         if moving and impulse is not None:
             impulse[:self.body_sum.shape[0], 0:3] += self.body_sum
 
+    def _fit(self) -> None:
+        """Room in the solve's arrays for the cells that hold a particle (at least as many as the
+        water's cells)."""
+        wet = int(np.count_nonzero(self.cell))
+        if len(self.system[0]) < wet:
+            self.system = self._system(wet + wet // 4)
+            self.weights = (np.ones(wet + wet // 4), np.ones(wet + wet // 4))
+            self.levels = self._levels(wet + wet // 4)
+
+    def to_grid(self, particles) -> None:
+        """Step 1: the particles' velocities onto the faces, from where they were at the substep's
+        start, and how full each cell is."""
+        to_grid(particles.count, particles.previous, particles.velocity, self.origin[0], self.origin[1],
+                self.kernel_radius, self.nx, self.ny, self.u, self.uw, self.v, self.vw, self.mass, self.cell)
+
+    def to_particles(self, particles, dt: float) -> None:
+        """Step 5: each particle's new velocity from the field and its change (``u_old``, ``v_old``
+        by then), and its move with the field from where it started."""
+        split(to_particles, particles.count, particles.position, particles.previous, particles.velocity,
+              self.new_velocity, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.v, self.u_old,
+              self.v_old, self.flip)
+
     def solve(self, dt: float, body_inverse: np.ndarray, body_previous: np.ndarray, body_current: np.ndarray,
               density: float) -> None:
-        """The pressure solve on the faces as they stand (module docstring, 3): ``result`` and
-        ``body_sum`` get what it measured and gave the bodies. (Its own method: the first start
-        compiles it in the helper process, it being the larger half of this solver's kernels.)"""
+        """The pressure solve on the faces as they stand (module docstring, 3): make the water's
+        cells divergence free. It solves for the pressure (in units of ``p dt / (rho dx)``) with
+        conjugate gradients and a multigrid preconditioner (:func:`solve_pressure`), air cells at
+        zero pressure (a cell at the free surface less than half full among them: :func:`mark_water`),
+        closed faces without flow through them, and subtracts its gradient from the open faces next
+        to water (:func:`apply_pressure`).
+
+        A dynamic body's faces (the parts of them it covers, ``cover``) are unknowns of the same
+        solve (the variational coupling of rigid bodies): the pressure in the water's cells beside
+        them changes the body's velocity by ``body_inverse`` (1 / mass, 1 / mass, 1 / moment) times
+        its impulse (rho dx^2 times the pressure, into the face), and the face then moves with the
+        body. The system stays symmetric and positive: each body adds W^T M^-1 W to the cells'
+        matrix (:func:`assemble`). ``body_sum`` ends as each body's impulse (x, y, torque).
+
+        A cell holding more particles than ``rest_mass`` times its ``share`` (its centre's share of
+        them at rest, less what static solids take of its reach) is asked to expand by
+        ``correction`` of its excess this substep, and one inside the water with fewer to contract.
+
+        Water does not pull: after a solve, the cells it left at a negative pressure are opened to
+        the air and the solve runs again without them, up to ``separation`` times (an active set for
+        p >= 0: :func:`open_tension`). Where water leaves a wall's sharp edge or parts from a body,
+        the solve would otherwise hold it back with a suction (a jet leaving a sharp-edged opening
+        read 0.81 of sqrt(2 g h) without it, its upper edge slowed by a tension of 0.3 m of water at
+        the lip; 0.84 with it).
+
+        ``result`` gets the conjugate gradient iterations (every solve's), the last solve's relative
+        residual, the largest and the mean excess density of the water's cells and the solves run.
+        (The steps are kernels of their own, called from here: the first start compiles each once,
+        the solve in the helper process, the rest in this one.)"""
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
         dx = self.kernel_radius
-        project(self.nx, self.ny, self.origin[0], self.origin[1], dx, dt, self.gravity[0], self.gravity[1], self.u,
-                self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner, self.cover, self.box, self.solid,
-                self.cell, self.mass, self.rest_mass, self.share, self.correction, self.tolerance, self.iterations,
-                self.separation, self.fluid, self.index, *self.system, *self.entries, *self.weights,
-                *self.levels, body_inverse, body_previous, body_current, self.body_sum, density * dx * dx, self.result)
+        nx, ny = self.nx, self.ny
+        ox, oy = self.origin
+        gx, gy = self.gravity
+        ci, cj, left, right, down, up, group, queue, agg, diag, rhs, x, res, z, d, az = self.system
+        entry_cell, entry_body, entry_w, entry_shift = self.entries
+        wr, wu = self.weights
+        scale = density * dx * dx
+        mark_water(nx, ny, self.u_owner, self.v_owner, self.cell, self.solid, self.mass, self.rest_mass, self.share,
+                   self.fluid)
+        iterations = 0
+        relative = 0.0
+        solves = 0
+        water = 0
+        worst = 0.0
+        total = 0.0
+        entries = 0
+        for attempt in range(self.separation + 1):
+            m, entries, excess_worst, excess_total = assemble(
+                nx, ny, ox, oy, dx, dt, gx, gy, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
+                self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass, self.share,
+                self.correction, self.fluid, self.index, ci, cj, left, right, down, up, group, queue, diag, rhs, az,
+                entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
+            if attempt == 0:  # the density figures count every water cell
+                water = m
+                worst = excess_worst
+                total = excess_total
+            spent, relative = solve_pressure(m, self.tolerance, self.iterations, ci, cj, left, right, down, up, wr,
+                                             wu, diag, rhs, x, res, z, d, az, entries, entry_cell, entry_body,
+                                             entry_w, body_inverse, self.body_sum, scale, attempt > 0, agg,
+                                             *self.levels)
+            iterations += spent
+            solves += 1
+            if attempt == self.separation or open_tension(m, x, ci, cj, self.fluid) == 0:
+                break
+        apply_pressure(nx, ny, ox, oy, dx, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
+                       self.mass, self.rest_mass, self.share, self.fluid, self.index, x, entries, entry_cell,
+                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale)
+        self.result[:] = (iterations, relative, worst, total / water if water > 0 else 0.0, solves)
 
     def pressure_field(self) -> np.ndarray:
         """The last solve's pressure on the cells (in units of ``p dt / (rho dx)``, 0 off its cells),
