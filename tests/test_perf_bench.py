@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 
-from game.bench.perf import PHASES, dam_break, run, time_frames, write_report
+from game.bench.perf import PHASES, dam_break, run, startup_lines, time_frames, write_report
 from game.level import parse_level
 from game.sim import Simulation
 
@@ -75,6 +77,29 @@ def test_bench_perf_writes_its_report(tmp_path):
     data["memory"][0]["compiled_kernels"] = 0
     write_report(str(folder), data)
     assert "Not comparable" not in (folder / "results.md").read_text()
+    # the game's window was started as a player starts it, and reached the level's first step, on
+    # an empty cache and a filled one, wherever a display could be had (Xvfb makes one)
+    window = data["window_startup"]
+    if os.environ.get("DISPLAY") or shutil.which("Xvfb"):
+        assert window["measured"], window
+        assert window["cold_seconds"] > 0 and window["warm_seconds"] > 0
+        assert f"cold {window['cold_seconds']:.1f} s" in table
+        assert out["summary"]["window_cold_start_seconds"] == window["cold_seconds"]
+    else:
+        assert not window["measured"] and "not measured (no display" in table
+
+
+def test_the_start_up_report_names_what_it_could_not_measure_and_the_grid_solvers_level():
+    st = {"cold_seconds": 9.5, "cold_compiled": 25, "cold_compiled_later": 0, "warm_seconds": 0.8, "warm_compiled": 0,
+          "grid_level": {"level": "09-flood.json", "cold_seconds": 13.3, "cold_compiled": 36, "cold_compiled_later": 1,
+                         "warm_seconds": 0.7}}
+    text = "\n".join(startup_lines(st, {"measured": False, "reason": "no display (DISPLAY unset) and no Xvfb"}))
+    assert "cold numba cache: 9.5 s (25 kernels compiled; 0 more" in text
+    assert "09-flood (the grid solver): cold 13.3 s (36 kernels compiled; 1 more in its first second)" in text
+    assert "the game's window: not measured (no display" in text
+    shown = startup_lines({**st, "grid_level": None}, {"measured": True, "display": "Xvfb", "cold_seconds": 9.7,
+                                                        "warm_seconds": 1.4})
+    assert "09-flood" not in "\n".join(shown) and "on Xvfb): cold 9.7 s, warm 1.4 s" in "\n".join(shown)
 
 
 def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monkeypatch):

@@ -44,6 +44,8 @@ SPACING = 0.02
 # level's), pbf (the water levels') and flip (the grid projection, docs/solvers.md)
 TIMED_SOLVERS = ("clavet", "pbf", "flip")
 MEMORY_FLOW_TIMES = 2.5  # how long the memory probe runs the dam break, in collapse times sqrt(a / g)
+STARTUP_LEVEL = "01-vessels.json"  # the first level of the campaign (pbf)
+GRID_STARTUP_LEVEL = "09-flood.json"  # the level on the grid solver (flip), in the full run
 
 
 def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = SPACING,
@@ -307,6 +309,78 @@ def startup(level_path: str) -> dict:
             "warm_compiled": warm["compiled"], "cold_compiled_later": cold["later"]}
 
 
+WINDOW_STARTUP = """
+import json, os, sys, threading, time
+start = time.perf_counter()
+import game.sim
+step = game.sim.Simulation.step
+def first_step(self, *args, **kwargs):
+    out = step(self, *args, **kwargs)
+    if threading.current_thread() is threading.main_thread():  # the level's, not the warm-up's
+        print(json.dumps({{"seconds": time.perf_counter() - start}}), flush=True)
+        os._exit(0)
+    return out
+game.sim.Simulation.step = first_step
+from game.cli import main
+sys.exit(main(["play", {level!r}]))
+"""
+XVFB_SCREEN = "1280x800x24"
+
+
+@contextmanager
+def _display():
+    """A display for the game's window: ``DISPLAY`` as it is, else a virtual X server of its own
+    (Xvfb, when installed: OpenGL drawn on the CPU, as on a machine without a graphics card);
+    yields ``(environment additions, what it is)``, or ``None`` when there is neither."""
+    if os.environ.get("DISPLAY"):
+        yield {}, f"the display {os.environ['DISPLAY']}"
+        return
+    import shutil
+
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        yield None
+        return
+    number = next(n for n in range(90, 200) if not os.path.exists(f"/tmp/.X11-unix/X{n}")
+                  and not os.path.exists(f"/tmp/.X{n}-lock"))
+    server = subprocess.Popen([xvfb, f":{number}", "-screen", "0", XVFB_SCREEN, "-nolisten", "tcp"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 10.0
+        while not os.path.exists(f"/tmp/.X11-unix/X{number}") and time.monotonic() < deadline:
+            if server.poll() is not None:
+                break
+            time.sleep(0.05)
+        if server.poll() is not None or not os.path.exists(f"/tmp/.X11-unix/X{number}"):
+            yield None
+            return
+        yield {"DISPLAY": f":{number}"}, f"Xvfb ({XVFB_SCREEN})"
+    finally:
+        server.terminate()
+        try:
+            server.wait(5)
+        except subprocess.TimeoutExpired:
+            server.kill()
+
+
+def window_startup(level_path: str) -> dict:
+    """Seconds from a fresh ``splashbox play LEVEL`` to the level's first step, as a player starts
+    it (the compile in the background while the window opens and shows the wait), with an empty and
+    a filled cache; ``measured`` False, with the reason, when there is no display to open it on."""
+    with _display() as found:
+        if found is None:
+            return {"measured": False, "reason": "no display (DISPLAY unset) and no Xvfb to make one"}
+        env, where = found
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**env, "NUMBA_CACHE_DIR": cache}
+            try:
+                cold = _python(WINDOW_STARTUP.format(level=level_path), env, timeout=600.0)
+                warm = _python(WINDOW_STARTUP.format(level=level_path), env, timeout=600.0)
+            except (RuntimeError, ValueError, IndexError, subprocess.TimeoutExpired) as err:
+                return {"measured": False, "reason": f"the window did not start: {err}"}
+    return {"measured": True, "display": where, "cold_seconds": cold["seconds"], "warm_seconds": warm["seconds"]}
+
+
 def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVERS) -> list[dict]:
     """The dam break at every count with every solver, timed in ``rounds`` rounds over all of
     them (so a change in the machine's load falls on every row alike); each row is its median
@@ -393,7 +467,7 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     rounds = rounds or (1 if quick else 3)
     # 100k runs 1.7 s of the dam break a solver (50-80 s each): the full run only
     memory_counts = memory_counts or ((10_000,) if quick else (10_000, 100_000))
-    plan = len(counts) * len(solvers) * rounds + 2 + len(memory_counts) * len(solvers) + 1
+    plan = len(counts) * len(solvers) * rounds + 2 + len(memory_counts) * len(solvers) + (2 if quick else 3)
     progress = Progress(plan, "perf")
     from game.sim import warm_up
 
@@ -413,15 +487,22 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
             progress.step(f"memory at {m}, {solver}")
     from pathlib import Path
 
-    level = str(Path(__file__).resolve().parent.parent.parent / "levels" / "01-vessels.json")
+    levels = Path(__file__).resolve().parent.parent.parent / "levels"
+    level = str(levels / STARTUP_LEVEL)
     start = startup(level)
     progress.step("start-up")
+    if not quick:  # the grid solver's level compiles kernels of its own (a level names its solver)
+        start["grid_level"] = {"level": GRID_STARTUP_LEVEL, **startup(str(levels / GRID_STARTUP_LEVEL))}
+        progress.step("start-up of the grid solver's level")
+    window = window_startup(level)
+    progress.step("start-up in the game's window")
     probes.append(speed_probe())
     data = {"machine": {**machine(), "speed_probe_ns": probes}, "quick": quick, "scaling": scaling, "skips": skips,
-            "memory": memory, "startup": start}
+            "memory": memory, "startup": start, "window_startup": window}
     write_json(os.path.join(folder, "results.json"), data)
     write_report(folder, data)
-    summary = {"cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"]}
+    summary = {"cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"],
+               "window_cold_start_seconds": window.get("cold_seconds")}
     for solver in solvers:
         rows = [r for r in scaling if r["solver"] == solver]
         summary[solver] = {
@@ -439,6 +520,28 @@ def _probe_line(probes) -> str:
     return ("Speed probe (the neighbour passes' arithmetic on one thread, ns per candidate; the same code "
             "measures more on a slower machine or in a slower minute of a shared one): "
             + ", ".join(f"{p:.2f} {w}" for p, w in zip(probes, when)) + ".")
+
+
+def startup_lines(st: dict, window: dict | None) -> list[str]:
+    """The report's start-up section: headless (the first level, and in a full run the grid
+    solver's level) and in the game's window."""
+    lines = [f"## Start-up (fresh process to the first frame of {STARTUP_LEVEL.removesuffix('.json')})", "",
+             f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled; "
+             f"{st['cold_compiled_later']} more in the level's first second)",
+             f"- warm cache: {st['warm_seconds']:.1f} s ({st['warm_compiled']} compiled)"]
+    grid = st.get("grid_level")
+    if grid:
+        lines.append(f"- {grid['level'].removesuffix('.json')} (the grid solver): cold {grid['cold_seconds']:.1f} s "
+                     f"({grid['cold_compiled']} kernels compiled; {grid['cold_compiled_later']} more in its first "
+                     f"second), warm {grid['warm_seconds']:.1f} s")
+    if window is None:
+        pass
+    elif window.get("measured"):
+        lines.append(f"- the game's window (`splashbox play`, to the level's first step, on {window['display']}): "
+                     f"cold {window['cold_seconds']:.1f} s, warm {window['warm_seconds']:.1f} s")
+    else:
+        lines.append(f"- the game's window: not measured ({window['reason']})")
+    return lines + [""]
 
 
 def write_report(folder: str, data: dict) -> None:
@@ -500,11 +603,7 @@ def write_report(folder: str, data: dict) -> None:
         lines += ["Not comparable: the warm-up compiled kernels in the probes of "
                   + ", ".join(f"{r['solver']} at {r['particles']:,}" for r in compiling)
                   + " (an empty or stale numba cache), and what a compile leaves is counted with the scene.", ""]
-    st = data["startup"]
-    lines += ["## Start-up (fresh process to the first frame of 01-vessels)", "",
-              f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled; "
-              f"{st['cold_compiled_later']} more in the level's first second)",
-              f"- warm cache: {st['warm_seconds']:.1f} s ({st['warm_compiled']} compiled)", ""]
+    lines += startup_lines(data["startup"], data.get("window_startup"))
     chart = Chart("ms per frame against particles", "particles", "ms per frame (1/60 s simulated)", logx=True,
                   logy=True)
     by_solver = {}
