@@ -1053,10 +1053,8 @@ def _grid_half(solver: str) -> None:
     particles = Particles(nx * ny, ("pressure", "calm"))
     spacing = level.fluid.spacing
     particles.add(np.column_stack([x0 + i.ravel() * spacing, y0 + j.ravel() * spacing]), np.zeros((nx * ny, 2)))
-    fluid._reserve(particles.capacity)
     fluid.to_grid(particles)
     fluid.to_particles(particles, DEFAULT_DT)
-    fluid._fit()
     fluid.solve(DEFAULT_DT, fluid.no_bodies[:, :3], fluid.no_bodies, fluid.no_bodies, WATER_DENSITY)
 
 

@@ -1431,7 +1431,6 @@ class FlipSolver:
               body_previous=None, body_current=None, body_inverse=None, impulse=None, density=1000.0) -> None:
         """One projection (module docstring, 1-4): moves the particles from ``previous`` with the
         field and adds the pressure on the bodies' faces to ``impulse``."""
-        self._reserve(particles.capacity)
         dx = self.kernel_radius
         ox, oy = self.origin
         nx, ny = self.nx, self.ny
@@ -1439,7 +1438,6 @@ class FlipSolver:
             self._close_bodies(body_current)
         moving = body_current is not None and self.colliders.moving.shape[0] > 0
         self.to_grid(particles)
-        self._fit()
         if not moving:
             body_previous = body_current = self.no_bodies
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
@@ -1472,7 +1470,7 @@ class FlipSolver:
 
     def _fit(self) -> None:
         """Room in the solve's arrays for the cells that hold a particle (at least as many as the
-        water's cells)."""
+        water's cells, which the solve takes from them)."""
         wet = int(np.count_nonzero(self.cell))
         if len(self.system[0]) < wet:
             self.system = self._system(wet + wet // 4)
@@ -1488,6 +1486,7 @@ class FlipSolver:
     def to_particles(self, particles, dt: float) -> None:
         """Step 5: each particle's new velocity from the field and its change (``u_old``, ``v_old``
         by then), and its move with the field from where it started."""
+        self._reserve(particles.capacity)
         split(to_particles, particles.count, particles.position, particles.previous, particles.velocity,
               self.new_velocity, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.v, self.u_old,
               self.v_old, self.flip)
@@ -1523,6 +1522,7 @@ class FlipSolver:
         residual, the largest and the mean excess density of the water's cells and the solves run.
         (The steps are kernels of their own, called from here: the first start compiles each once,
         the solve in the helper process, the rest in this one.)"""
+        self._fit()
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
         dx = self.kernel_radius
