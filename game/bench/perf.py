@@ -331,7 +331,7 @@ XVFB_SCREEN = "1280x800x24"
 def _display():
     """A display for the game's window: ``DISPLAY`` as it is, else a virtual X server of its own
     (Xvfb, when installed: OpenGL drawn on the CPU, as on a machine without a graphics card);
-    yields ``(environment additions, what it is)``, or ``None`` when there is neither."""
+    yields ``(environment additions, what it is)``, or ``(None, why there is none)``."""
     if os.environ.get("DISPLAY"):
         yield {}, f"the display {os.environ['DISPLAY']}"
         return
@@ -339,20 +339,19 @@ def _display():
 
     xvfb = shutil.which("Xvfb")
     if xvfb is None:
-        yield None
+        yield None, "no display (DISPLAY unset) and no Xvfb to make one"
         return
     number = next(n for n in range(90, 200) if not os.path.exists(f"/tmp/.X11-unix/X{n}")
                   and not os.path.exists(f"/tmp/.X{n}-lock"))
+    socket = f"/tmp/.X11-unix/X{number}"
     server = subprocess.Popen([xvfb, f":{number}", "-screen", "0", XVFB_SCREEN, "-nolisten", "tcp"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 10.0
-        while not os.path.exists(f"/tmp/.X11-unix/X{number}") and time.monotonic() < deadline:
-            if server.poll() is not None:
-                break
+        while not os.path.exists(socket) and server.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
-        if server.poll() is not None or not os.path.exists(f"/tmp/.X11-unix/X{number}"):
-            yield None
+        if server.poll() is not None or not os.path.exists(socket):
+            yield None, f"Xvfb did not start a display :{number}"
             return
         yield {"DISPLAY": f":{number}"}, f"Xvfb ({XVFB_SCREEN})"
     finally:
@@ -367,10 +366,9 @@ def window_startup(level_path: str) -> dict:
     """Seconds from a fresh ``splashbox play LEVEL`` to the level's first step, as a player starts
     it (the compile in the background while the window opens and shows the wait), with an empty and
     a filled cache; ``measured`` False, with the reason, when there is no display to open it on."""
-    with _display() as found:
-        if found is None:
-            return {"measured": False, "reason": "no display (DISPLAY unset) and no Xvfb to make one"}
-        env, where = found
+    with _display() as (env, where):
+        if env is None:
+            return {"measured": False, "reason": where}
         with tempfile.TemporaryDirectory() as cache:
             env = {**env, "NUMBA_CACHE_DIR": cache}
             try:
