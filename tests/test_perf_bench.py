@@ -6,7 +6,7 @@ import json
 import os
 import shutil
 
-from game.bench.perf import PHASES, dam_break, run, startup_lines, time_frames, write_report
+from game.bench.perf import PHASES, dam_break, median_startups, run, startup_lines, time_frames, write_report
 from game.level import parse_level
 from game.sim import Simulation
 
@@ -100,6 +100,31 @@ def test_the_start_up_report_names_what_it_could_not_measure_and_the_grid_solver
     shown = startup_lines({**st, "grid_level": None}, {"measured": True, "display": "Xvfb", "cold_seconds": 9.7,
                                                         "warm_seconds": 1.4})
     assert "09-flood" not in "\n".join(shown) and "on Xvfb): cold 9.7 s, warm 1.4 s" in "\n".join(shown)
+
+
+def test_the_start_up_rounds_report_their_median_and_every_round():
+    def probe(cold, warm):
+        return {"cold_seconds": cold, "cold_compiled": 25, "cold_compiled_later": 0, "warm_seconds": warm,
+                "warm_compiled": 0}
+
+    window = {"measured": True, "display": "Xvfb", "cold_seconds": 12.0, "warm_seconds": 1.5}
+    rounds = [{"startup": probe(11.0, 0.9), "grid_level": {"level": "09-flood.json", **probe(20.0, 0.9)},
+               "window": window},
+              {"startup": probe(9.5, 0.8), "grid_level": {"level": "09-flood.json", **probe(13.0, 0.7)},
+               "window": {**window, "cold_seconds": 10.0}},
+              {"startup": probe(10.1, 1.0), "grid_level": {"level": "09-flood.json", **probe(14.0, 0.8)},
+               "window": {**window, "cold_seconds": 13.0}}]
+    start, shown_window = median_startups(rounds)
+    assert start["cold_seconds"] == 10.1 and start["rounds_cold_seconds"] == [11.0, 9.5, 10.1]
+    assert start["rounds_warm_seconds"] == [0.9, 0.8, 1.0] and start["grid_level"]["cold_seconds"] == 14.0
+    assert shown_window["cold_seconds"] == 12.0
+    text = "\n".join(startup_lines(start, shown_window))
+    assert "cold numba cache: 10.1 s (median of 3 rounds: 11.0, 9.5, 10.1)" in text
+    assert "cold 14.0 s (median of 3 rounds: 20.0, 13.0, 14.0)" in text
+    assert "cold 12.0 s (median of 3 rounds: 12.0, 10.0, 13.0), warm 1.5 s" in text
+    # a round whose window could not be started stands for them all
+    rounds[1]["window"] = {"measured": False, "reason": "the window did not start: no GL"}
+    assert median_startups(rounds)[1] == rounds[1]["window"]
 
 
 def test_a_slow_warm_up_says_it_is_compiling_and_a_cached_one_says_nothing(monkeypatch):

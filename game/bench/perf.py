@@ -399,11 +399,41 @@ def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVE
             for solver, n in plan]
 
 
-def median_round(runs: list[dict]) -> dict:
-    """The run of median ms per frame (the lower of the middle two for an even count), with every
-    run's ms per frame, in the order they ran, as ``rounds_ms_per_frame``."""
-    ordered = sorted(runs, key=lambda r: r["ms_per_frame"])
-    return {**ordered[(len(ordered) - 1) // 2], "rounds_ms_per_frame": [r["ms_per_frame"] for r in runs]}
+def median_round(runs: list[dict], key: str = "ms_per_frame") -> dict:
+    """The run of median ``key`` (the lower of the middle two for an even count), with every run's
+    ``key``, in the order they ran, as ``rounds_<key>``."""
+    ordered = sorted(runs, key=lambda r: r[key])
+    return {**ordered[(len(ordered) - 1) // 2], f"rounds_{key}": [r[key] for r in runs]}
+
+
+def startup_round(levels, quick: bool, progress) -> dict:
+    """One round of the start-up probes: the first level headless, in a full run the grid solver's
+    level headless (its kernels are its own: a level names its solver), the first level in the
+    game's window."""
+    level = str(levels / STARTUP_LEVEL)
+    out = {"startup": startup(level)}
+    progress.step("start-up")
+    if not quick:
+        out["grid_level"] = {"level": GRID_STARTUP_LEVEL, **startup(str(levels / GRID_STARTUP_LEVEL))}
+        progress.step("start-up of the grid solver's level")
+    out["window"] = window_startup(level)
+    progress.step("start-up in the game's window")
+    return out
+
+
+def median_startups(rounds: list[dict]) -> tuple[dict, dict]:
+    """The start-up rounds' medians by their cold start, each with every round's cold and warm
+    seconds (``rounds_cold_seconds``, ``rounds_warm_seconds``): the headless one (the grid solver's
+    level in it as ``grid_level``) and the window's (one not measured stands for them all)."""
+    def median(runs):
+        return {**median_round(runs, "cold_seconds"), "rounds_warm_seconds": [r["warm_seconds"] for r in runs]}
+
+    start = median([r["startup"] for r in rounds])
+    if all("grid_level" in r for r in rounds):
+        start["grid_level"] = median([r["grid_level"] for r in rounds])
+    windows = [r["window"] for r in rounds]
+    missed = [w for w in windows if not w.get("measured")]
+    return start, (missed[0] if missed else median(windows))
 
 
 def time_skips(count: int, frames: int, rounds: int, progress) -> dict:
@@ -465,10 +495,18 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     rounds = rounds or (1 if quick else 3)
     # 100k runs 1.7 s of the dam break a solver (50-80 s each): the full run only
     memory_counts = memory_counts or ((10_000,) if quick else (10_000, 100_000))
-    plan = len(counts) * len(solvers) * rounds + 2 + len(memory_counts) * len(solvers) + (2 if quick else 3)
+    # the start-up probes: a round at the end, and in a full run one before the timings and one
+    # between them (each probe a minute of its own: the host's speed moves a start-up by half)
+    start_rounds = 1 if quick else 3
+    plan = (len(counts) * len(solvers) * rounds + 2 + len(memory_counts) * len(solvers)
+            + start_rounds * (2 if quick else 3))
     progress = Progress(plan, "perf")
+    from pathlib import Path
+
     from game.sim import warm_up
 
+    levels = Path(__file__).resolve().parent.parent.parent / "levels"
+    starts = [] if quick else [startup_round(levels, quick, progress)]
     warm_up()
     probes = [speed_probe()]
     scaling = scaling_rows(counts, frames, rounds, progress, solvers)
@@ -476,6 +514,8 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     skips = time_skips(n, frames, rounds, progress)
     skips["sleeping"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames)
     progress.step("a settled pool asleep against it sloshing")
+    if not quick:
+        starts.append(startup_round(levels, quick, progress))
     memory = []
     for solver in solvers:
         for m in memory_counts:
@@ -483,17 +523,8 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
                             f"print(json.dumps(memory_probe({m}, {solver!r})))")
             memory.append({"solver": solver, **probe})
             progress.step(f"memory at {m}, {solver}")
-    from pathlib import Path
-
-    levels = Path(__file__).resolve().parent.parent.parent / "levels"
-    level = str(levels / STARTUP_LEVEL)
-    start = startup(level)
-    progress.step("start-up")
-    if not quick:  # the grid solver's level compiles kernels of its own (a level names its solver)
-        start["grid_level"] = {"level": GRID_STARTUP_LEVEL, **startup(str(levels / GRID_STARTUP_LEVEL))}
-        progress.step("start-up of the grid solver's level")
-    window = window_startup(level)
-    progress.step("start-up in the game's window")
+    starts.append(startup_round(levels, quick, progress))
+    start, window = median_startups(starts)
     probes.append(speed_probe())
     data = {"machine": {**machine(), "speed_probe_ns": probes}, "quick": quick, "scaling": scaling, "skips": skips,
             "memory": memory, "startup": start, "window_startup": window}
@@ -523,20 +554,25 @@ def _probe_line(probes) -> str:
 def startup_lines(st: dict, window: dict | None) -> list[str]:
     """The report's start-up section: headless (the first level, and in a full run the grid
     solver's level) and in the game's window."""
+    def rounds(r, key):
+        values = r.get(f"rounds_{key}", [])
+        return f" (median of {len(values)} rounds: {', '.join(f'{v:.1f}' for v in values)})" if len(values) > 1 else ""
+
     lines = [f"## Start-up (fresh process to the first frame of {STARTUP_LEVEL.removesuffix('.json')})", "",
-             f"- cold numba cache: {st['cold_seconds']:.1f} s ({st['cold_compiled']} kernels compiled; "
-             f"{st['cold_compiled_later']} more in the level's first second)",
+             f"- cold numba cache: {st['cold_seconds']:.1f} s{rounds(st, 'cold_seconds')} ({st['cold_compiled']} "
+             f"kernels compiled; {st['cold_compiled_later']} more in the level's first second)",
              f"- warm cache: {st['warm_seconds']:.1f} s ({st['warm_compiled']} compiled)"]
     grid = st.get("grid_level")
     if grid:
-        lines.append(f"- {grid['level'].removesuffix('.json')} (the grid solver): cold {grid['cold_seconds']:.1f} s "
-                     f"({grid['cold_compiled']} kernels compiled; {grid['cold_compiled_later']} more in its first "
-                     f"second), warm {grid['warm_seconds']:.1f} s")
+        lines.append(f"- {grid['level'].removesuffix('.json')} (the grid solver): cold {grid['cold_seconds']:.1f} s"
+                     f"{rounds(grid, 'cold_seconds')} ({grid['cold_compiled']} kernels compiled; "
+                     f"{grid['cold_compiled_later']} more in its first second), warm {grid['warm_seconds']:.1f} s")
     if window is None:
         pass
     elif window.get("measured"):
         lines.append(f"- the game's window (`splashbox play`, to the level's first step, on {window['display']}): "
-                     f"cold {window['cold_seconds']:.1f} s, warm {window['warm_seconds']:.1f} s")
+                     f"cold {window['cold_seconds']:.1f} s{rounds(window, 'cold_seconds')}, warm "
+                     f"{window['warm_seconds']:.1f} s")
     else:
         lines.append(f"- the game's window: not measured ({window['reason']})")
     return lines + [""]
