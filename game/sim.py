@@ -53,6 +53,7 @@ from game.threads import blocks, split, threads
 from game.threads import start as start_threads
 
 DEFAULT_DT = 1.0 / 120.0
+MARGIN_RADII = 2.0  # kernel radii the grids reach beyond the world on every side (_domain)
 WATER_DENSITY = 1000.0  # kg/m^2 (2-D)
 PARTICLE_RADIUS = 0.3  # of the spacing: the disc the sweep keeps off the walls
 SKIN = 1e-5  # m left between a clamped particle and the surface
@@ -275,13 +276,13 @@ class Simulation:
 
         self.world = World(level)
         width, height = level.world.size
-        margin = 2.0 * h
+        margin = MARGIN_RADII * h
         # the far boxes: a particle or body that leaves its box has run away (removed and counted).
         # A particle beyond the outer faces of a closed world's walls can never come back.
         reach = WALL_THICKNESS + margin if level.world.bounds == "closed" else FAR_MARGIN
         self.far_box = (-reach, -reach, width + reach, height + reach)
         self.body_far_box = (-FAR_MARGIN, -FAR_MARGIN, width + FAR_MARGIN, height + FAR_MARGIN)
-        lower, upper = (-margin, -margin), (width + margin, height + margin)
+        lower, upper, raster_cell = _domain(level.world.size, h)
         # a grid solver (flip) has no particle pairs: no neighbour grid (its cells' starts took 13
         # resident bytes a particle in the 10k dam break)
         self.on_grid = getattr(self.fluid, "uses_colliders", False)
@@ -291,7 +292,7 @@ class Simulation:
         for q, body in enumerate(self.world.bodies):
             group = level.colliders.index(body.collider)
             shapes += [(shape, q, group) for shape in body.shapes]
-        self.colliders = ColliderSet(shapes, lower, upper, max(2.0 * h, 0.05))
+        self.colliders = ColliderSet(shapes, lower, upper, raster_cell)
         if self.on_grid:  # no wall contacts either: the colliders are the grid's closed faces
             self.fluid.attach(self.colliders, lower, upper, self.gravity)
         self.has_bodies = bool(self.world.bodies)
@@ -404,9 +405,7 @@ class Simulation:
             for e in self.level.emitters:
                 if e.kind != "block":
                     continue
-                nx, ny, x0, y0 = block_lattice(e, s)
-                gx, gy = np.meshgrid(x0 + s * np.arange(nx), y0 + s * np.arange(ny))
-                pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+                pts = _block_positions(e, s)
                 batches_p.append(pts)
                 batches_v.append(np.zeros_like(pts))
             self._blocks_done = True
@@ -1034,6 +1033,22 @@ def _warm_up_level(polygons: bool, closed: bool):
     }, "<warm-up>")
 
 
+def _domain(size, kernel_radius: float):
+    """The box the neighbour grid, the colliders' raster and a grid solver's cells cover (the world
+    grown by ``MARGIN_RADII`` kernel radii on every side) and the raster's cell size:
+    ``(lower, upper, raster_cell)``."""
+    margin = MARGIN_RADII * kernel_radius
+    lower, upper = (-margin, -margin), (size[0] + margin, size[1] + margin)
+    return lower, upper, max(2.0 * kernel_radius, 0.05)
+
+
+def _block_positions(emitter, spacing: float) -> np.ndarray:
+    """The (n, 2) positions a block emitter fills at start-up (:func:`game.level.block_lattice`)."""
+    nx, ny, x0, y0 = block_lattice(emitter, spacing)
+    gx, gy = np.meshgrid(x0 + spacing * np.arange(nx), y0 + spacing * np.arange(ny))
+    return np.stack([gx.ravel(), gy.ravel()], axis=1)
+
+
 def _grid_half(solver: str) -> None:
     """A grid solver's half of the first compile (:func:`_compile`'s ``sweep``): a block of water on
     a grid without colliders, its transfers to the grid and back first (the other process comes to
@@ -1043,16 +1058,11 @@ def _grid_half(solver: str) -> None:
     the extrapolation) are the other process's."""
     level = _warm_up_level(polygons=False, closed=False)
     fluid = SOLVERS[solver](level.fluid.spacing, resolve_params(solver, level.fluid.preset, {}))
-    width, height = level.world.size
-    margin = 2.0 * fluid.kernel_radius
-    lower, upper = (-margin, -margin), (width + margin, height + margin)
-    fluid.attach(ColliderSet([], lower, upper, max(margin, 0.05)), lower, upper, tuple(level.world.gravity),
-                 static=False)
-    nx, ny, x0, y0 = block_lattice(level.emitters[0], level.fluid.spacing)
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
-    particles = Particles(nx * ny, ("pressure", "calm"))
-    spacing = level.fluid.spacing
-    particles.add(np.column_stack([x0 + i.ravel() * spacing, y0 + j.ravel() * spacing]), np.zeros((nx * ny, 2)))
+    lower, upper, raster_cell = _domain(level.world.size, fluid.kernel_radius)
+    fluid.attach(ColliderSet([], lower, upper, raster_cell), lower, upper, tuple(level.world.gravity), static=False)
+    positions = _block_positions(level.emitters[0], level.fluid.spacing)
+    particles = Particles(len(positions), ("pressure", "calm"))
+    particles.add(positions, np.zeros_like(positions))
     fluid.to_grid(particles)
     fluid.to_particles(particles, DEFAULT_DT)
     fluid.solve(DEFAULT_DT, fluid.no_bodies[:, :3], fluid.no_bodies, fluid.no_bodies, WATER_DENSITY)
@@ -1067,8 +1077,8 @@ def _compile(solvers, part: str = "all") -> None:
       its particles swept and their contacts found once), which share their distance functions,
       and two small kernels the steps come to late; its ``rest`` the steps (the coupling among
       them) and the summary;
-    - a grid solver's ``sweep`` is its pressure solve alone, its ``rest`` everything else, the
-      clamp among it.
+    - a grid solver's ``sweep`` is its transfers to the grid and back and its pressure solve, on a
+      grid without colliders (:func:`_grid_half`), its ``rest`` everything else, the clamp among it.
 
     Polygons bring a kernel of their own, their edges' burial (run as the scene is built), which
     calls the distance functions of the clamp. A particle solver's ``sweep`` scene has none (round

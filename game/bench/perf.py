@@ -297,14 +297,18 @@ print(json.dumps({{"seconds": seconds, "compiled": compiled, "later": _compiled_
 """
 
 
+def _cold_then_warm(code: str, env: dict | None = None, timeout: float = 900.0) -> tuple[dict, dict]:
+    """``code`` in a fresh process on an empty numba cache of its own, then again on what it left."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**(env or {}), "NUMBA_CACHE_DIR": cache}
+        return _python(code, env, timeout), _python(code, env, timeout)
+
+
 def startup(level_path: str) -> dict:
     """Seconds from a fresh process to the first frame simulated, with an empty and a filled cache,
     and how many kernels the level's first second compiled after the warm-up on the empty one
     (none should: the warm-up is to leave nothing for the frames)."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = {"NUMBA_CACHE_DIR": cache}
-        cold = _python(STARTUP.format(level=level_path), env)
-        warm = _python(STARTUP.format(level=level_path), env)
+    cold, warm = _cold_then_warm(STARTUP.format(level=level_path))
     return {"cold_seconds": cold["seconds"], "cold_compiled": cold["compiled"], "warm_seconds": warm["seconds"],
             "warm_compiled": warm["compiled"], "cold_compiled_later": cold["later"]}
 
@@ -369,13 +373,10 @@ def window_startup(level_path: str) -> dict:
     with _display() as (env, where):
         if env is None:
             return {"measured": False, "reason": where}
-        with tempfile.TemporaryDirectory() as cache:
-            env = {**env, "NUMBA_CACHE_DIR": cache}
-            try:
-                cold = _python(WINDOW_STARTUP.format(level=level_path), env, timeout=600.0)
-                warm = _python(WINDOW_STARTUP.format(level=level_path), env, timeout=600.0)
-            except (RuntimeError, ValueError, IndexError, subprocess.TimeoutExpired) as err:
-                return {"measured": False, "reason": f"the window did not start: {err}"}
+        try:
+            cold, warm = _cold_then_warm(WINDOW_STARTUP.format(level=level_path), env, timeout=600.0)
+        except (RuntimeError, ValueError, IndexError, subprocess.TimeoutExpired) as err:
+            return {"measured": False, "reason": f"the window did not start: {err}"}
     return {"measured": True, "display": where, "cold_seconds": cold["seconds"], "warm_seconds": warm["seconds"]}
 
 

@@ -1520,8 +1520,8 @@ class FlipSolver:
 
         ``result`` gets the conjugate gradient iterations (every solve's), the last solve's relative
         residual, the largest and the mean excess density of the water's cells and the solves run.
-        (The steps are kernels of their own, called from here: the first start compiles each once,
-        the solve in the helper process, the rest in this one.)"""
+        (The steps are kernels of their own, called from here: the first start's helper process
+        compiles them, with the transfers, on a grid without colliders: ``game.sim._grid_half``.)"""
         self._fit()
         if self.body_sum.shape[0] != body_inverse.shape[0]:
             self.body_sum = np.zeros((body_inverse.shape[0], 3))
