@@ -286,7 +286,8 @@ def _reach(near, far, extend, x, y, q, cos, sin, kind, radius, a, b, vertices, v
     return -1.0
 
 
-@nb.njit(cache=True, inline="always")
+# (not inlined either: _cover would hold five copies of it)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, moving,
                    body_current):
     """Signed distance from p (world) to body ``q``'s nearest moving shape (below 0: inside);
@@ -597,7 +598,9 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
                 m += 1
     worst = 0.0
     total = 0.0
-    entries = 0
+    entries = np.int64(0)
+    no = np.int64(0)  # (literal arguments would compile _side once for each)
+    yes = np.int64(1)
     for i in range(nx):
         for j in range(ny):
             k = index[i, j]
@@ -622,7 +625,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
             cy = oy + (j + 0.5) * dx
             e = 0.0
             open_air = 0.0
-            w, pushed, entries = _side(cover, box, u_owner[i, j], 0, i, j, True, u_closed[i, j], k, cx, cy, -1.0, 0.0,
+            w, pushed, entries = _side(cover, box, u_owner[i, j], no, i, j, yes, u_closed[i, j], k, cx, cy, -1.0, 0.0,
                                        dx, dt, gx, gy, inv, body_inverse, body_previous, body_current, entry_cell,
                                        entry_body, entry_w, entry_shift, entries)
             f_left = w * u[i, j]
@@ -630,7 +633,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
                 left[k] = index[i - 1, j]
                 e += w if left[k] >= 0 else w * air
                 open_air += 0.0 if left[k] >= 0 else w
-            w, out, entries = _side(cover, box, u_owner[i + 1, j], 0, i + 1, j, False, u_closed[i + 1, j], k, cx, cy,
+            w, out, entries = _side(cover, box, u_owner[i + 1, j], no, i + 1, j, no, u_closed[i + 1, j], k, cx, cy,
                                     1.0, 0.0, dx, dt, gx, gy, inv, body_inverse, body_previous, body_current,
                                     entry_cell, entry_body, entry_w, entry_shift, entries)
             pushed += out
@@ -640,7 +643,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
                 wr[k] = w
                 e += w if right[k] >= 0 else w * air
                 open_air += 0.0 if right[k] >= 0 else w
-            w, out, entries = _side(cover, box, v_owner[i, j], 1, i, j, True, v_closed[i, j], k, cx, cy, 0.0, -1.0,
+            w, out, entries = _side(cover, box, v_owner[i, j], yes, i, j, yes, v_closed[i, j], k, cx, cy, 0.0, -1.0,
                                     dx, dt, gx, gy, inv, body_inverse, body_previous, body_current, entry_cell,
                                     entry_body, entry_w, entry_shift, entries)
             pushed += out
@@ -649,7 +652,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
                 down[k] = index[i, j - 1]
                 e += w if down[k] >= 0 else w * air
                 open_air += 0.0 if down[k] >= 0 else w
-            w, out, entries = _side(cover, box, v_owner[i, j + 1], 1, i, j + 1, False, v_closed[i, j + 1], k, cx, cy,
+            w, out, entries = _side(cover, box, v_owner[i, j + 1], yes, i, j + 1, no, v_closed[i, j + 1], k, cx, cy,
                                     0.0, 1.0, dx, dt, gx, gy, inv, body_inverse, body_previous, body_current,
                                     entry_cell, entry_body, entry_w, entry_shift, entries)
             pushed += out
@@ -864,7 +867,9 @@ def _entry(entry_cell, entry_body, entry_w, entry_shift, n, k, q, wx, wy, arm, s
     return n + 1
 
 
-@nb.njit(cache=True, inline="always")
+# a function of its own, not inlined: assemble calls it for each of a cell's four faces, and four
+# inlined copies took 2 s more of the first compile than one compiled function (the same bits)
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _side(cover, box, q, axis, fi, fj, upper, closed, k, cx, cy, nx_, ny_, dx, dt, gx, gy, inv, body_inverse,
           body_previous, body_current, entry_cell, entry_body, entry_w, entry_shift, entries):
     """Water cell ``k`` (centre (cx, cy)) at its face (fi, fj) of ``axis`` (0: u, 1: v), whose
@@ -1442,9 +1447,7 @@ class FlipSolver:
             body_previous = body_current = self.no_bodies
         solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
                        self.v_owner, body_previous, body_current)
-        known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
-                    self.v_known, self.fluid, self.cell, self.solid, 0)
-        extrapolate(nx, ny, self.u, self.u_known, self.v, self.v_known, 2)
+        self.extend(0, self.u, self.v)
         self.u_old[:] = self.u
         self.v_old[:] = self.v
         if body_inverse is None or not moving:
@@ -1455,18 +1458,22 @@ class FlipSolver:
         self.last_solves = int(self.result[4])
         self.max_density_error = float(self.result[2])
         self.mean_density_error = float(self.result[3])
-        known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
-                    self.v_known, self.fluid, self.cell, self.solid, 1)
-        extrapolate(nx, ny, self.u, self.u_known, self.v, self.v_known, 2)
+        self.extend(1, self.u, self.v)
         # the field's change, for FLIP (u_old becomes du in place)
         np.subtract(self.u, self.u_old, out=self.u_old)
         np.subtract(self.v, self.v_old, out=self.v_old)
-        known_faces(nx, ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed, self.v_owner,
-                    self.v_known, self.fluid, self.cell, self.solid, 2)
-        extrapolate(nx, ny, self.u_old, self.u_known, self.v_old, self.v_known, 2)
+        self.extend(2, self.u_old, self.v_old)
         self.to_particles(particles, dt)
         if moving and impulse is not None:
             impulse[:self.body_sum.shape[0], 0:3] += self.body_sum
+
+    def extend(self, stage: int, u: np.ndarray, v: np.ndarray) -> None:
+        """The faces the water's velocity is known on at ``stage`` (:func:`known_faces`: 0 before the
+        solve, 1 after it, 2 for the field's change), and the field ``u``, ``v`` carried from them
+        two cells out into the rest (:func:`extrapolate`)."""
+        known_faces(self.nx, self.ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed,
+                    self.v_owner, self.v_known, self.fluid, self.cell, self.solid, stage)
+        extrapolate(self.nx, self.ny, u, self.u_known, v, self.v_known, 2)
 
     def _fit(self) -> None:
         """Room in the solve's arrays for the cells that hold a particle (at least as many as the
