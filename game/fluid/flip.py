@@ -989,7 +989,7 @@ def _ground_sealed(m, left, right, down, up, diag, airy, group, queue):
             diag[start] += 1.0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _theta(mass, rest_mass, share, i, j):
     """The surface's share of the way from water cell (i, j) toward an air cell's centre."""
     return _surface_share(mass[i, j] / (rest_mass * share[i, j]))
@@ -1208,7 +1208,7 @@ def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, s
     return total
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
 def _sample(field, fx, fy):
     """Bilinear value of a face array at node coordinates (fx, fy), clamped to its extent."""
     ni = field.shape[0]
@@ -1436,17 +1436,13 @@ class FlipSolver:
               body_previous=None, body_current=None, body_inverse=None, impulse=None, density=1000.0) -> None:
         """One projection (module docstring, 1-4): moves the particles from ``previous`` with the
         field and adds the pressure on the bodies' faces to ``impulse``."""
-        dx = self.kernel_radius
-        ox, oy = self.origin
-        nx, ny = self.nx, self.ny
         if body_current is not None:
             self._close_bodies(body_current)
         moving = body_current is not None and self.colliders.moving.shape[0] > 0
         self.to_grid(particles)
         if not moving:
             body_previous = body_current = self.no_bodies
-        solid_velocity(nx, ny, ox, oy, dx, dt, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
-                       self.v_owner, body_previous, body_current)
+        self.solids(dt, body_previous, body_current)
         self.extend(0, self.u, self.v)
         self.u_old[:] = self.u
         self.v_old[:] = self.v
@@ -1466,6 +1462,12 @@ class FlipSolver:
         self.to_particles(particles, dt)
         if moving and impulse is not None:
             impulse[:self.body_sum.shape[0], 0:3] += self.body_sum
+
+    def solids(self, dt: float, body_previous: np.ndarray, body_current: np.ndarray) -> None:
+        """The closed faces' velocities: zero on a static collider's, a body's own motion over the
+        substep on its faces (:func:`solid_velocity`)."""
+        solid_velocity(self.nx, self.ny, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.u_closed,
+                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current)
 
     def extend(self, stage: int, u: np.ndarray, v: np.ndarray) -> None:
         """The faces the water's velocity is known on at ``stage`` (:func:`known_faces`: 0 before the
