@@ -202,8 +202,8 @@ def test_a_jet_on_a_free_body_conserves_momentum(solver):
     """The jet's momentum ends in the water and the body (no gravity, an open world, nothing has
     left it yet). With flip the body gets the grid's pressure only; before water could part from a
     wall (flip's ``separation``) the suction at the body's face held the jet back and 17 % was lost
-    into the clamp; now it misses by 3.3 % (1.1 % along the jet, 3 % across it), the default
-    solver by 0.2 %."""
+    into the clamp; now it misses by 2.6 % (1.5 % along the jet, 2.2 % across it; 3.4 % before its
+    particles took their PIC share ahead), the default solver by 0.2 %."""
     sim = Simulation(jet_on_a_free_body(solver))
     body = sim.world.bodies[0].body
     sim.run(0.9)

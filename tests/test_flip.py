@@ -283,3 +283,15 @@ def test_the_multigrid_preconditioner_is_symmetric_and_positive():
     assert m > 500 and levels >= 4  # a real hierarchy, not the coarsest sweeps alone
     assert abs(za @ b - zb @ a) < 1e-10 * abs(za @ a)
     assert za @ a > 0.0 and zb @ b > 0.0
+
+
+def test_the_jet_leaves_the_torricelli_tank_at_the_speed_its_head_gives():
+    """The accuracy case's jet (REFERENCE_DATA.md, case 4) at the levels' setting: its particles
+    take their PIC share ahead where they accelerate into the opening (``ahead_speed``); taken
+    where their moves started, the jet left at 0.84 of sqrt(2 g h), past the case's 10 %."""
+    from game.bench.accuracy import CASES, run_case
+
+    case = next(c for c in CASES if c.name == "torricelli")
+    result = run_case(case, "flip", 1 / 120, 0.02)
+    assert result["nan"] == 0 and result["escaped"] == 0
+    assert result["error"] < case.limit, result["speed_ratio"]

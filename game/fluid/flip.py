@@ -1224,23 +1224,44 @@ def _sample(field, fx, fy):
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
-def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v, du, dv, flip):
+def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v, du, dv, flip,
+                 flip_slow, slow2, ahead2):
     """Each particle's new velocity (FLIP: its own plus the field's change, blended with the field's
     own, PIC) and its move with the field from where it started (midpoint rule). Until the clamp's
     result is settled (``settle_velocity``) ``velocity`` holds where the field moved it: the old
-    velocity is read here, and the new one is made from the clamp's result."""
+    velocity is read here, and the new one is made from the clamp's result.
+
+    The FLIP share is ``flip_slow`` where the field at the particle is slower than
+    ``sqrt(slow2)`` (still water settles, its particles' own velocities damped more), else
+    ``flip``. The PIC share is the field where the move starts, or where it ends when the field
+    there is the faster and faster than ``sqrt(ahead2)``: a particle accelerating into an opening
+    would otherwise take the slower water's velocity it leaves, substep after substep."""
     inv = 1.0 / dx
     for p in range(start, stop):
         x = (previous[p, 0] - ox) * inv
         y = (previous[p, 1] - oy) * inv
         gu = _sample(u, x, y - 0.5)
         gv = _sample(v, x - 0.5, y)
-        new_velocity[p, 0] = flip * (velocity[p, 0] + _sample(du, x, y - 0.5)) + (1.0 - flip) * gu
-        new_velocity[p, 1] = flip * (velocity[p, 1] + _sample(dv, x - 0.5, y)) + (1.0 - flip) * gv
         mx = x + 0.5 * dt * gu * inv
         my = y + 0.5 * dt * gv * inv
-        velocity[p, 0] = previous[p, 0] + dt * _sample(u, mx, my - 0.5)
-        velocity[p, 1] = previous[p, 1] + dt * _sample(v, mx - 0.5, my)
+        mu = _sample(u, mx, my - 0.5)
+        mv = _sample(v, mx - 0.5, my)
+        start_speed2 = gu * gu + gv * gv
+        share = flip_slow if start_speed2 < slow2 else flip
+        pu = gu
+        pv = gv
+        ex = x + dt * mu * inv
+        ey = y + dt * mv * inv
+        eu = _sample(u, ex, ey - 0.5)
+        ev = _sample(v, ex - 0.5, ey)
+        end_speed2 = eu * eu + ev * ev
+        if end_speed2 > start_speed2 and end_speed2 > ahead2:
+            pu = eu
+            pv = ev
+        new_velocity[p, 0] = share * (velocity[p, 0] + _sample(du, x, y - 0.5)) + (1.0 - share) * pu
+        new_velocity[p, 1] = share * (velocity[p, 1] + _sample(dv, x - 0.5, y)) + (1.0 - share) * pv
+        velocity[p, 0] = previous[p, 0] + dt * mu
+        velocity[p, 1] = previous[p, 1] + dt * mv
         position[p, 0] = velocity[p, 0]
         position[p, 1] = velocity[p, 1]
 
@@ -1279,6 +1300,9 @@ class FlipSolver:
         self.params = dict(params)
         self.kernel_radius = params["kernel_scale"] * spacing  # the cell size
         self.flip = float(params["flip"])
+        self.flip_slow = float(params["flip_slow"])
+        self.slow2 = float(params["slow_speed"]) ** 2
+        self.ahead2 = float(params["ahead_speed"]) ** 2
         self.correction = float(params["volume_correction"])
         self.tolerance = float(params["tolerance"])
         self.iterations = int(params["iterations"])
@@ -1498,7 +1522,7 @@ class FlipSolver:
         self._reserve(particles.capacity)
         split(to_particles, particles.count, particles.position, particles.previous, particles.velocity,
               self.new_velocity, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.v, self.u_old,
-              self.v_old, self.flip)
+              self.v_old, self.flip, self.flip_slow, self.slow2, self.ahead2)
 
     def solve(self, dt: float, body_inverse: np.ndarray, body_previous: np.ndarray, body_current: np.ndarray,
               density: float) -> None:
