@@ -31,7 +31,9 @@ One step (the Simulation's substep, after the prediction ``v += g dt, x += v dt`
    near take their neighbours' (two layers), and this is the field before the solve;
 3. the pressure solve makes the water's cells divergence free (plus the volume correction);
 4. each particle's velocity becomes ``flip`` x (its own + the field's change) + (1 - ``flip``) x
-   the field, and it moves with the field (midpoint rule) from where it started;
+   the field, and it moves with the field (midpoint rule) from where it started; the field is
+   taken where the move ends if it is faster there (above ``ahead_speed``), and where the field is
+   slower than ``slow_speed`` the FLIP share is ``flip_slow`` (:func:`to_particles`);
 5. after the Simulation's swept clamp, a particle the clamp did not stop keeps that velocity
    (:meth:`FlipSolver.viscosity`, which sets every velocity); a stopped one gets the clamp's,
    ``v = (x - x_prev) / dt``.
