@@ -568,13 +568,11 @@ def startup_lines(st: dict, window: dict | None) -> list[str]:
         lines.append(f"- {grid['level'].removesuffix('.json')} (the grid solver): cold {grid['cold_seconds']:.1f} s"
                      f"{rounds(grid, 'cold_seconds')} ({grid['cold_compiled']} kernels compiled; "
                      f"{grid['cold_compiled_later']} more in its first second), warm {grid['warm_seconds']:.1f} s")
-    if window is None:
-        pass
-    elif window.get("measured"):
+    if window is not None and window.get("measured"):
         lines.append(f"- the game's window (`splashbox play`, to the level's first step, on {window['display']}): "
                      f"cold {window['cold_seconds']:.1f} s{rounds(window, 'cold_seconds')}, warm "
                      f"{window['warm_seconds']:.1f} s")
-    else:
+    elif window is not None:
         lines.append(f"- the game's window: not measured ({window['reason']})")
     return lines + [""]
 

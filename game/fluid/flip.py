@@ -1322,7 +1322,7 @@ class FlipSolver:
     def attach(self, colliders, lower, upper, gravity=(0.0, -9.81), *, static: bool = True) -> None:
         """Lay the grid over ``lower``-``upper`` and close the faces the static colliders close.
         ``static`` False leaves them out (nothing closed, every cell's share 1): the first compile's
-        helper (``game.sim._compile``) compiles the grid's own kernels so, without the distance
+        helper (``game.sim._grid_half``) compiles the grid's own kernels so, without the distance
         functions of the clamp that the other process compiles anyway."""
         dx = self.kernel_radius
         self.gravity = (float(gravity[0]), float(gravity[1]))
