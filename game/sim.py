@@ -297,12 +297,19 @@ class Simulation:
             self.fluid.attach(self.colliders, lower, upper, self.gravity)
         self.has_bodies = bool(self.world.bodies)
         sleep_speed = float(self.params.get("sleep_speed", 0.0))
-        self.sleep = Sleep(self.grid, sleep_speed, self.dt, h) if sleep_speed > 0.0 else None
+        self.sleep = None
+        if sleep_speed > 0.0 and self.on_grid:  # the sleeping regions are made of the solver's cells
+            f = self.fluid
+            self.sleep = Sleep(f.origin, f.kernel_radius, (f.nx, f.ny), f.rows, sleep_speed, self.dt, h, whole=True)
+        elif sleep_speed > 0.0:  # or of the neighbour grid's (its columns are a cell's sub-columns)
+            g = self.grid
+            self.sleep = Sleep(g.origin, g.cell_size, (-(-g.nx // g.columns), g.ny), g.rows, sleep_speed, self.dt, h)
         self.drain_boxes = [(z.min[0], z.min[1], z.max[0], z.max[1]) for z in level.zones if z.kind == "drain"]
 
         expected = sum(emitter_count(e, self.spacing, self.duration) for e in level.emitters)
-        # a grid solver carries no pressure between steps and its water does not sleep
-        self.particles = Particles(max(expected, 64), ("pressure", "calm") if self.on_grid else ())
+        # a grid solver carries no pressure between steps (nor calm counts, if its water does not sleep)
+        unused = (("pressure",) if self.sleep is not None else ("pressure", "calm")) if self.on_grid else ()
+        self.particles = Particles(max(expected, 64), unused)
         self.contacts = Contacts(self._contact_capacity())
         self._work(self.particles.capacity)
         self._reach: list[float] = []

@@ -63,9 +63,12 @@ def test_bench_perf_writes_its_report(tmp_path):
     probes = data["machine"]["speed_probe_ns"]
     assert len(probes) == 2 and all(0 < p < 1000 for p in probes)
     assert f"{probes[0]:.2f} at the start" in table
-    # the settled pool was timed asleep, the stirred one awake
-    sleeping = data["skips"]["sleeping"]
-    assert sleeping["calm"]["asleep_share"] == 1.0 and sleeping["sloshing"]["asleep_share"] < 1.0
+    # the settled pool was timed asleep, the stirred one awake, with the default solver and with flip
+    for key, solver in (("sleeping", "clavet"), ("sleeping_flip", "flip")):
+        sleeping = data["skips"][key]
+        assert sleeping["solver"] == solver
+        assert sleeping["calm"]["asleep_share"] == 1.0 and sleeping["sloshing"]["asleep_share"] < 1.0
+    assert "sloshing (frame cost, flip)" in table
     for name in ("ms-per-frame.png", "us-per-particle-step.png", "phases.png"):
         assert (folder / name).stat().st_size > 1000
     assert out["summary"]["clavet"]["scaling_ratio"] > 0 and out["summary"]["pbf"]["scaling_ratio"] > 0

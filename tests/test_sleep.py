@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from game.level import parse_level
 from game.sim import Simulation
 
+# the level format's default solver (a particle solver: the regions are its neighbour grid's) and the
+# grid solver (the regions are its own cells', and all its water sleeps at once)
+SOLVERS = ("clavet", "flip")
 
-def _pool(params=None, stream_start=None):
+
+def _pool(params=None, stream_start=None, solver="clavet"):
     level = {
         "format": "splashbox.level/1",
         "world": {"size": [1.2, 0.6], "bounds": "closed"},
-        "fluid": {"preset": "water", "spacing": 0.03, **({"params": params} if params else {})},
+        "fluid": {"preset": "water", "spacing": 0.03, "solver": solver, **({"params": params} if params else {})},
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [1.2, 0.24]}],
         "zones": [{"kind": "goal", "id": "right", "min": [0.9, 0.0], "max": [1.2, 0.6], "target": 0.01}],
     }
@@ -29,8 +34,9 @@ def _settle(sim, limit=15.0):
     return sim.time
 
 
-def test_a_still_pool_falls_asleep_and_stays_exactly_where_it_settled():
-    sim = Simulation(_pool())
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_a_still_pool_falls_asleep_and_stays_exactly_where_it_settled(solver):
+    sim = Simulation(_pool(solver=solver))
     settled = _settle(sim)
     n = sim.particles.count
     assert sim.asleep_count() == n, f"still {n - sim.asleep_count()} awake after {settled:.1f} s"
@@ -53,8 +59,9 @@ def _far_surface(sim):
     return float(np.sort(pos[pos[:, 0] > 0.9, 1])[-5:].mean())
 
 
-def test_water_poured_onto_a_sleeping_pool_wakes_it_and_the_wave_crosses_it():
-    sim = Simulation(_pool(stream_start=8.0))
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_water_poured_onto_a_sleeping_pool_wakes_it_and_the_wave_crosses_it(solver):
+    sim = Simulation(_pool(stream_start=8.0, solver=solver))
     _settle(sim, limit=8.0)
     n0 = sim.particles.count
     assert sim.asleep_count() == n0, "the pool should sleep before the stream starts"
@@ -69,18 +76,44 @@ def test_water_poured_onto_a_sleeping_pool_wakes_it_and_the_wave_crosses_it():
     assert sim.summary()["escaped"] == 0 and sim.summary()["nan"] == 0
 
 
-def test_a_level_may_turn_sleeping_off():
-    sim = Simulation(_pool(params={"sleep_speed": 0.0}))
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_a_level_may_turn_sleeping_off(solver):
+    sim = Simulation(_pool(params={"sleep_speed": 0.0}, solver=solver))
     sim.run(3.0)
     assert sim.sleep is None and sim.asleep_count() == 0 and sim.summary()["asleep"] == 0
 
 
+def test_a_stirred_grid_pool_comes_to_rest_and_all_of_it_sleeps_at_once():
+    sim = Simulation(_pool(solver="flip"))
+    sim.step()
+    p = sim.particles
+    n = p.count
+    p.velocity[:n, 0] = 0.3 * np.cos(np.pi * p.position[:n, 0] / 1.2)  # the pool's first sloshing mode
+    seen = set()
+    while sim.time < 30.0 and sim.asleep_count() < n:
+        sim.step()
+        seen.add(sim.asleep_count())
+    assert sim.asleep_count() == n, f"still awake after {sim.time:.1f} s"
+    assert seen == {0, n}, "a grid solver's water sleeps all at once or not at all"
+    assert sim.time > 2.0  # it sloshed first: the bench's calm pool is a settled one, not a stopped one
+    order = p.by_id()
+    before = p.position[order].copy()
+    sim.run(1.0)
+    assert np.array_equal(p.position[p.by_id()], before) and sim.kinetic_energy() == 0.0
+
+
 def _settle_by_the_rules(position, previous, velocity, calm, awake, active, n, limit2, steps, origin, inv, rnx, rny,
-                         boxes):
-    """The sleeping regions' bookkeeping of game/fluid/sleep.py written out particle by particle."""
+                         boxes, whole=False, single=False):
+    """The sleeping regions' bookkeeping of game/fluid/sleep.py written out particle by particle
+    (``single``: its region coordinates in single precision, as with a single precision scratch)."""
     def region(x, y):
-        rx = min(max(int(np.floor((x - origin[0]) * inv)), 0), rnx - 1)
-        ry = min(max(int(np.floor((y - origin[1]) * inv)), 0), rny - 1)
+        if single:
+            fx = np.float32(np.float32(x - origin[0]) * np.float32(inv))
+            fy = np.float32(np.float32(y - origin[1]) * np.float32(inv))
+        else:
+            fx, fy = (x - origin[0]) * inv, (y - origin[1]) * inv
+        rx = min(max(int(np.floor(fx)), 0), rnx - 1)
+        ry = min(max(int(np.floor(fy)), 0), rny - 1)
         return ry, rx
 
     restless = np.zeros((rny, rnx), dtype=bool)
@@ -102,6 +135,9 @@ def _settle_by_the_rules(position, previous, velocity, calm, awake, active, n, l
 
     awake_region = spread(restless)
     active_region = spread(awake_region)
+    if whole:
+        stirred = any(awake_region[region(*position[i])] for i in range(n))
+        awake_region[...] = active_region[...] = stirred
     for i in range(n):
         r = region(*position[i])
         if awake[i] and not awake_region[r]:
@@ -112,7 +148,8 @@ def _settle_by_the_rules(position, previous, velocity, calm, awake, active, n, l
     return int(sum(awake[:n]))
 
 
-def test_the_sleeping_bookkeeping_follows_its_rules_particle_by_particle():
+@pytest.mark.parametrize("whole, single", [(False, False), (True, True), (True, False)])
+def test_the_sleeping_bookkeeping_follows_its_rules_particle_by_particle(whole, single):
     from game.fluid.sleep import settle
 
     rng = np.random.default_rng(7)
@@ -137,9 +174,10 @@ def test_the_sleeping_bookkeeping_follows_its_rules_particle_by_particle():
         theirs = [a.copy() for a in ours]
         grids = [np.zeros((rny + 1, rnx), dtype=bool), np.zeros((rny, rnx), dtype=bool),
                  np.zeros((rny, rnx), dtype=bool)]
-        work = np.full((capacity, 2), np.nan)  # scratch: whatever it held is overwritten
-        count = settle(*ours, n, 0.03 ** 2, 60, origin, inv, (rnx - 1, rny - 1), boxes, *grids, work)
-        expected = _settle_by_the_rules(*theirs, n, 0.03 ** 2, 60, origin, inv, rnx, rny, boxes)
+        # scratch: whatever it held is overwritten
+        work = np.full((capacity, 2), np.nan, dtype=np.float32 if single else np.float64)
+        count = settle(*ours, n, 0.03 ** 2, 60, origin, inv, (rnx - 1, rny - 1), boxes, *grids, work, whole)
+        expected = _settle_by_the_rules(*theirs, n, 0.03 ** 2, 60, origin, inv, rnx, rny, boxes, whole, single)
         assert count == expected, trial
         for name, a, b in zip(("position", "previous", "velocity", "calm", "awake", "active"), ours, theirs):
             assert np.array_equal(a, b, equal_nan=True), (trial, name)

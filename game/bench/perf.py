@@ -77,15 +77,16 @@ def dam_break(count: int, bodies: int = 3, obstacles: int = 0, spacing: float = 
     }
 
 
-def still_pool(count: int, spacing: float = SPACING) -> dict:
-    """A pool about ``count`` particles big, 4 times as wide as deep."""
+def still_pool(count: int, spacing: float = SPACING, solver: str | None = None) -> dict:
+    """A pool about ``count`` particles big, 4 times as wide as deep (with the level format's
+    default solver, or ``solver``)."""
     depth_rows = max(int(round(math.sqrt(count / 4.0))), 1)
     depth = depth_rows * spacing
     width = 4.0 * depth
     return {
         "format": "splashbox.level/1",
         "world": {"size": [width, 1.5 * depth], "bounds": "closed"},
-        "fluid": {"preset": "water", "spacing": spacing},
+        "fluid": {"preset": "water", "spacing": spacing, **({"solver": solver} if solver else {})},
         "emitters": [{"kind": "block", "min": [0.0, 0.0], "max": [width, depth]}],
     }
 
@@ -195,13 +196,14 @@ def time_sim(sim, frames: int) -> dict:
     }
 
 
-def sleeping_pool(count: int, frames: int, settle_limit: float = 30.0) -> dict:
+def sleeping_pool(count: int, frames: int, settle_limit: float = 30.0, solver: str | None = None) -> dict:
     """The same pool timed twice: settled until all of it sleeps, then stirred into a slosh (every
-    particle given a velocity of the pool's first sloshing mode, 0.3 m/s at the walls)."""
+    particle given a velocity of the pool's first sloshing mode, 0.3 m/s at the walls). With the
+    level format's default solver, or ``solver``."""
     from game.level import parse_level
     from game.sim import Simulation
 
-    sim = Simulation(parse_level(still_pool(count), "pool"))
+    sim = Simulation(parse_level(still_pool(count, solver=solver), "pool"))
     if sim.sleep is None:
         raise RuntimeError("the water preset does not sleep (sleep_speed = 0)")
     while sim.time < settle_limit and (sim.step_count == 0 or sim.asleep_count() < sim.particles.count):
@@ -215,7 +217,7 @@ def sleeping_pool(count: int, frames: int, settle_limit: float = 30.0) -> dict:
     p.velocity[:n, 1] = 0.0
     sim.wake()
     sloshing = time_sim(sim, frames)
-    return {"calm": calm, "sloshing": sloshing, "settled_after_seconds": settled_after,
+    return {"solver": sim.fluid.name, "calm": calm, "sloshing": sloshing, "settled_after_seconds": settled_after,
             "ratio": calm["ms_per_frame"] / sloshing["ms_per_frame"]}
 
 
@@ -514,6 +516,7 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     n = counts[min(1, len(counts) - 1)]
     skips = time_skips(n, frames, rounds, progress)
     skips["sleeping"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames)
+    skips["sleeping_flip"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames, solver="flip")
     progress.step("a settled pool asleep against it sloshing")
     if not quick:
         starts.append(startup_round(levels, quick, progress))
@@ -605,16 +608,18 @@ def write_report(folder: str, data: dict) -> None:
          "with": s["obstacles_200"]["phases_ms_per_frame"]["sweep"],
          "without": s["walls_only"]["phases_ms_per_frame"]["sweep"]},
     ]
-    sleeping = s.get("sleeping")
-    if sleeping:
-        skip_rows.append({"what": f"a settled pool of {sleeping['calm']['particles']} particles asleep, against it "
-                                  "sloshing (frame cost)", "with": sleeping["calm"]["ms_per_frame"],
-                          "without": sleeping["sloshing"]["ms_per_frame"]})
+    pools = [s[key] for key in ("sleeping", "sleeping_flip") if s.get(key)]
+    for pool in pools:
+        solver = f", {pool['solver']}" if "solver" in pool else ""
+        skip_rows.append({"what": f"a settled pool of {pool['calm']['particles']} particles asleep, against it "
+                                  f"sloshing (frame cost{solver})", "with": pool["calm"]["ms_per_frame"],
+                          "without": pool["sloshing"]["ms_per_frame"]})
     for r in skip_rows:
         r["ratio"] = r["with"] / r["without"] if r["without"] > 0 else math.inf
     median_note = f" Each scene of the first two rows is its median of {rounds} rounds." if rounds > 1 else ""
-    asleep_note = (f" The pool fell asleep {sleeping['settled_after_seconds']:.1f} s after it was filled."
-                   if sleeping else "")
+    asleep_note = (" The pools fell asleep " + " and ".join(f"{pool['settled_after_seconds']:.1f} s"
+                                                           for pool in pools) + " after they were filled."
+                   if pools else "")
     lines += ["## Skips", "", markdown_table(skip_rows, [("what", "what", ""), ("with", "ms / frame with", ".2f"),
                                                           ("without", "ms / frame without", ".2f"),
                                                           ("ratio", "ratio", ".2f")]),

@@ -1227,7 +1227,7 @@ def _sample(field, fx, fy):
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
 def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v, du, dv, flip,
-                 flip_slow, slow2, ahead2):
+                 flip_slow, slow2, ahead2, awake):
     """Each particle's new velocity (FLIP: its own plus the field's change, blended with the field's
     own, PIC) and its move with the field from where it started (midpoint rule). Until the clamp's
     result is settled (``settle_velocity``) ``velocity`` holds where the field moved it: the old
@@ -1237,9 +1237,17 @@ def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy
     ``sqrt(slow2)`` (still water settles, its particles' own velocities damped more), else
     ``flip``. The PIC share is the field where the move starts, or where it ends when the field
     there is the faster and faster than ``sqrt(ahead2)``: a particle accelerating into an opening
-    would otherwise take the slower water's velocity it leaves, substep after substep."""
+    would otherwise take the slower water's velocity it leaves, substep after substep.
+
+    A particle that is not ``awake`` (sleeping regions) stays where it is, at rest."""
     inv = 1.0 / dx
     for p in range(start, stop):
+        if not awake[p]:
+            new_velocity[p, 0] = 0.0
+            new_velocity[p, 1] = 0.0
+            velocity[p, 0] = position[p, 0] = previous[p, 0]
+            velocity[p, 1] = position[p, 1] = previous[p, 1]
+            continue
         x = (previous[p, 0] - ox) * inv
         y = (previous[p, 1] - oy) * inv
         gu = _sample(u, x, y - 0.5)
@@ -1408,6 +1416,12 @@ class FlipSolver:
         self.capacity = capacity
         self.new_velocity = np.zeros((capacity, 2), np.float32)  # a velocity to 7 digits
 
+    def rows(self, capacity: int) -> np.ndarray:
+        """A (capacity, 2) single precision buffer whose contents the next substep overwrites (the
+        new velocities'), lent to the sleeping regions' bookkeeping between the steps."""
+        self._reserve(capacity)
+        return self.new_velocity[:capacity]
+
     def _box(self, i0: int, i1: int, j0: int, j1: int) -> tuple[np.ndarray, ...]:
         """Views of what ``classify`` over the cells ``[i0, i1) x [j0, j1)`` may write."""
         return (self.solid[i0:i1, j0:j1], self.owner[i0:i1, j0:j1], self.u_closed[i0:i1 + 1, j0:j1],
@@ -1524,7 +1538,7 @@ class FlipSolver:
         self._reserve(particles.capacity)
         split(to_particles, particles.count, particles.position, particles.previous, particles.velocity,
               self.new_velocity, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.v, self.u_old,
-              self.v_old, self.flip, self.flip_slow, self.slow2, self.ahead2)
+              self.v_old, self.flip, self.flip_slow, self.slow2, self.ahead2, particles.awake)
 
     def solve(self, dt: float, body_inverse: np.ndarray, body_previous: np.ndarray, body_current: np.ndarray,
               density: float) -> None:

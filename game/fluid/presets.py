@@ -70,6 +70,7 @@ SOLVER_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
     "flip": (
         Parameter("kernel_scale", 1.2, 4.0, "grid cell width in particle spacings"),
         Parameter("friction", 0.0, 1.0, "tangential slip lost on contact with a collider per step"),
+        Parameter("sleep_speed", 0.0, 1.0, "speed (m/s) under which a settled region may sleep; 0 never"),
         Parameter("substeps", 1, 32, "fluid substeps per simulation step (more when the CFL limit asks)", integer=True),
         Parameter("cfl", 0.05, 3.0, "largest move per substep, in cells"),
         Parameter("flip", 0.0, 1.0, "share of FLIP (a particle keeps its velocity plus the grid's change) over PIC"),
@@ -129,6 +130,7 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
         "flip": {
             "kernel_scale": 2.0,
             "friction": 0.1,
+            "sleep_speed": 0.03,
             "substeps": 1,
             "cfl": 2.0,
             "flip": 0.8,

@@ -1,6 +1,7 @@
 """Sleeping regions: water that has come to rest stops costing anything.
 
-The world is cut into square regions of ``REGION_CELLS`` x ``REGION_CELLS`` neighbour-grid cells.
+The world is cut into square regions of ``REGION_CELLS`` x ``REGION_CELLS`` cells (the neighbour
+grid's, or a grid solver's own).
 After every step each particle counts how many steps in a row it has been slower than the fluid's
 ``sleep_speed`` (``Particles.calm``); a region is *restless* while it holds a particle that has not
 been calm for ``SLEEP_SECONDS``, or while something that moves water overlaps it (a dynamic or
@@ -26,15 +27,16 @@ import math
 
 import numpy as np
 
-REGION_CELLS = 4  # neighbour-grid cells per region side (a region is 4 kernel radii wide)
+REGION_CELLS = 4  # cells per region side (a region is 4 kernel radii wide, or 4 of a grid solver's cells)
 SLEEP_SECONDS = 0.5  # how long a particle must stay slower than sleep_speed before it may sleep
 
 
 def _regions(points, origin, inv_region, last, columns, work):
     """The flat region index of every row (x, y) of ``points``, clamped to the grid (``origin`` its
     corner, ``last`` its last column and row), computed in ``work`` (a float (len(points), 2)
-    array, overwritten) and returned as a view into it (integers in its first column). The
-    coordinates are finite here: the substeps screened them."""
+    array of double or single precision, overwritten) and returned as a view into it (integers of
+    the same width in its first column). The coordinates are finite here: the substeps screened
+    them."""
     for axis in range(2):
         np.subtract(points[:, axis], origin[axis], out=work[:, axis])
     work *= inv_region
@@ -43,10 +45,15 @@ def _regions(points, origin, inv_region, last, columns, work):
     for axis in range(2):
         np.fmin(work[:, axis], float(last[axis]), out=work[:, axis])
     work[:, 1] *= columns
-    work[:, 1] += work[:, 0]  # the index, exact in floating point: far below 2^53
-    ints = work.view(np.int64)
+    work[:, 1] += work[:, 0]  # the index, exact in floating point: far below 2^24
+    ints = work.view(_integers(work))
     np.copyto(ints[:, 0], work[:, 1], casting="unsafe")
     return ints[:, 0]
+
+
+def _integers(work):
+    """The integer type as wide as the float scratch ``work``'s."""
+    return np.int64 if work.dtype.itemsize == 8 else np.int32
 
 
 def _spread(source, out):
@@ -60,7 +67,7 @@ def _spread(source, out):
 
 
 def settle(position, previous, velocity, calm, awake, active, count, limit2, sleep_steps, origin, inv_region, last,
-           boxes, restless, awake_region, active_region, work):
+           boxes, restless, awake_region, active_region, work, whole=False):
     """One step's bookkeeping, in array operations (it runs once a step, and a kernel's first
     compile would cost the start-up more than this costs the frames):
 
@@ -68,13 +75,14 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
     2. every region a box of ``boxes`` (rows lo_x, lo_y, hi_x, hi_y) overlaps marked restless;
     3. the restless regions spread by one region into the awake ones, those by one more into the
        active ones;
-    4. every particle given its region's state; one falling asleep comes to rest.
+    4. every particle given its region's state; one falling asleep comes to rest. With ``whole``,
+       every particle is awake when one is (all the water sleeps at once, or none of it).
 
     The regions are 2-D arrays (rows, columns), ``restless`` with one more row whose first entry
     takes the calm particles' marks; ``origin`` and ``last`` are the grid's corner and its last
-    column and row. ``work`` is a float (count, 2) array free until the next substep (the grid's
-    scratch): the bookkeeping allocates nothing per particle but a few boolean columns. Returns how
-    many particles are awake."""
+    column and row. ``work`` is a float (count, 2) array free until the next substep (the neighbour
+    grid's scratch, or a grid solver's): the bookkeeping allocates nothing per particle but a few
+    boolean columns. Returns how many particles are awake."""
     n = count
     rny, columns = awake_region.shape
     work = work[:n]
@@ -86,7 +94,7 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
     calm_ *= slow
     region = _regions(position[:n], origin, inv_region, last, columns, work)
     # the regions of particles not yet calm marked restless (the calm ones all mark one spare entry)
-    marks = work.view(np.int64)[:, 1]
+    marks = work.view(_integers(work))[:, 1]
     marks[:] = rny * columns
     np.copyto(marks, region, where=calm_ < sleep_steps)
     flat = restless.reshape(-1)
@@ -101,6 +109,11 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
     _spread(restless, awake_region)
     _spread(awake_region, active_region)
     now = awake_region.reshape(-1)[region]
+    if whole:  # all the water wakes with any of it (sleeping water would be a wall to a grid's solve)
+        stirred = bool(now.any())
+        now[:] = stirred
+        awake_region[...] = stirred
+        active_region[...] = stirred
     falling = awake[:n] > now
     if falling.any():
         velocity[:n][falling] = 0.0
@@ -111,17 +124,22 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
 
 
 class Sleep:
-    """The sleeping regions of one Simulation (see the module docstring)."""
+    """The sleeping regions of one Simulation (see the module docstring), over a grid of cells
+    ``cell`` m wide whose corner is ``origin``, ``cells`` (columns, rows) of them. ``rows(capacity)``
+    lends a float (capacity, 2) buffer (double or single precision) that is free between the steps:
+    the bookkeeping's scratch."""
 
-    def __init__(self, grid, sleep_speed: float, dt: float, kernel_radius: float):
+    def __init__(self, origin, cell: float, cells, rows, sleep_speed: float, dt: float, kernel_radius: float,
+                 whole: bool = False):
         self.limit2 = float(sleep_speed) ** 2
         self.sleep_steps = max(int(math.ceil(SLEEP_SECONDS / dt)), 1)
         self.margin = 2.0 * kernel_radius  # around what stirs the water
-        self.origin = grid.origin
-        self.inv_region = grid.inv_cell / REGION_CELLS
-        self.rnx = max(int(math.ceil(grid.nx / (grid.columns * REGION_CELLS))), 1)  # regions are square
-        self.rny = max(int(math.ceil(grid.ny / REGION_CELLS)), 1)
-        self.grid = grid  # whose scratch the bookkeeping works in, after the step
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.inv_region = 1.0 / (cell * REGION_CELLS)
+        self.rnx = max(int(math.ceil(cells[0] / REGION_CELLS)), 1)  # regions are square
+        self.rny = max(int(math.ceil(cells[1] / REGION_CELLS)), 1)
+        self.rows = rows
+        self.whole = whole
         self.last = (self.rnx - 1, self.rny - 1)
         self.restless = np.zeros((self.rny + 1, self.rnx), dtype=np.bool_)  # (a spare row: see settle)
         self.awake_region = np.zeros((self.rny, self.rnx), dtype=np.bool_)
@@ -139,7 +157,7 @@ class Sleep:
         self.awake_count = settle(
             particles.position, particles.previous, particles.velocity, particles.calm, particles.awake,
             particles.active, n, self.limit2, self.sleep_steps, self.origin, self.inv_region, self.last, stirred,
-            self.restless, self.awake_region, self.active_region, self.grid.rows(particles.capacity),
+            self.restless, self.awake_region, self.active_region, self.rows(particles.capacity), self.whole,
         )
         self.asleep_steps += n - self.awake_count
         return self.awake_count
