@@ -6,7 +6,17 @@ import json
 import os
 import shutil
 
-from game.bench.perf import PHASES, dam_break, median_startups, run, startup_lines, time_frames, write_report
+from game.bench.perf import (
+    FLOW_TIMES,
+    PHASES,
+    collapse_time,
+    dam_break,
+    median_startups,
+    run,
+    startup_lines,
+    time_frames,
+    write_report,
+)
 from game.level import parse_level
 from game.sim import Simulation
 
@@ -47,6 +57,12 @@ def test_bench_perf_writes_its_report(tmp_path):
     # each count's row is its median round
     for row in data["scaling"]:
         assert sorted(row["rounds_ms_per_frame"])[1] == row["ms_per_frame"]
+    # timed over the dam break's flow (the front across the tank, into the boxes), not its first frames
+    for count in (400, 800):
+        span = FLOW_TIMES * collapse_time(parse_level(dam_break(count), "dam"))
+        for row in data["scaling"]:
+            if (row["particles"] > 600) == (count > 600):
+                assert span <= row["frames"] / 60.0 < span + 1.0 / 60.0
     # a fresh cache compiles the kernels, a filled one serves them
     assert data["startup"]["cold_compiled"] > 0 and data["startup"]["warm_compiled"] == 0
     # and it left nothing for the level's first second to compile

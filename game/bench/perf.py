@@ -43,7 +43,11 @@ SPACING = 0.02
 # the dam break's scaling is timed with every solver: clavet (the format's default and the honey
 # level's), pbf (the water levels') and flip (the grid projection, docs/solvers.md)
 TIMED_SOLVERS = ("clavet", "pbf", "flip")
-MEMORY_FLOW_TIMES = 2.5  # how long the memory probe runs the dam break, in collapse times sqrt(a / g)
+# how long the dam break is timed and the memory probe runs it, in collapse times sqrt(a / g) of its
+# column (a its width): by then the front has run the tank's length, thrown the boxes about and
+# splashed up the far wall (0.95 s at 10k). Its first frames alone (the column starting to fall,
+# the boxes still dry, one substep a step for flip) read flip at 10k 6.5 ms a frame
+FLOW_TIMES = 2.5
 STARTUP_LEVEL = "01-vessels.json"  # the first level of the campaign (pbf)
 GRID_STARTUP_LEVEL = "09-flood.json"  # the level on the grid solver (flip), in the full run
 
@@ -153,12 +157,22 @@ class PhaseTimer:
         return out
 
 
-def time_frames(level_dict: dict, frames: int, warm_frames: int = 1, name: str = "scene") -> dict:
-    """Run ``warm_frames`` untimed, then ``frames`` frames of 1/60 s with the phases timed."""
+def collapse_time(level) -> float:
+    """sqrt(a / g) of a dam break's column (a parsed level of :func:`dam_break`; a its width)."""
+    return math.sqrt(level.world.size[0] / 4.0 / math.hypot(*level.world.gravity))
+
+
+def time_frames(level_dict: dict, frames: int | None = None, warm_frames: int = 1, name: str = "scene",
+                flow: float | None = None) -> dict:
+    """Run ``warm_frames`` untimed, then ``frames`` frames of 1/60 s with the phases timed; with
+    ``flow`` instead, as many frames as ``flow`` collapse times of a dam break take."""
     from game.level import parse_level
     from game.sim import Simulation
 
-    sim = Simulation(parse_level(level_dict, name))
+    level = parse_level(level_dict, name)
+    sim = Simulation(level)
+    if flow is not None:
+        frames = max(int(math.ceil(flow * collapse_time(level) / FRAME)), 1)
     steps_per_frame = max(int(round(FRAME / sim.dt)), 1)
     for _ in range(warm_frames * steps_per_frame):
         sim.step()
@@ -237,7 +251,7 @@ def _release_free_memory() -> None:
         pass
 
 
-def memory_probe(count: int, solver: str | None = None, flow_times: float = MEMORY_FLOW_TIMES) -> dict:
+def memory_probe(count: int, solver: str | None = None, flow_times: float = FLOW_TIMES) -> dict:
     """Resident memory a scene of ``count`` particles adds (run in a fresh process by the suite):
     after its first 4 steps and after ``flow_times`` of the column's collapse time sqrt(a / g)
     (a its width), by when the front has run the tank's length and the boxes have been thrown
@@ -259,8 +273,7 @@ def memory_probe(count: int, solver: str | None = None, flow_times: float = MEMO
     for _ in range(4):
         sim.step()
     first = _rss_bytes() - before
-    width = level.world.size[0] / 4.0
-    steps = int(math.ceil(flow_times * math.sqrt(width / math.hypot(*level.world.gravity)) / sim.dt))
+    steps = int(math.ceil(flow_times * collapse_time(level) / sim.dt))
     for _ in range(max(steps - 4, 0)):
         sim.step()
     after = _rss_bytes() - before
@@ -382,8 +395,9 @@ def window_startup(level_path: str) -> dict:
     return {"measured": True, "display": where, "cold_seconds": cold["seconds"], "warm_seconds": warm["seconds"]}
 
 
-def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVERS) -> list[dict]:
-    """The dam break at every count with every solver, timed in ``rounds`` rounds over all of
+def scaling_rows(counts, flow: float, rounds: int, progress, solvers=TIMED_SOLVERS) -> list[dict]:
+    """The dam break at every count with every solver, timed over its first ``flow`` collapse
+    times (every frame from the first on) in ``rounds`` rounds over all of
     them (so a change in the machine's load falls on every row alike); each row is its median
     round, with every round's ms per frame beside it. An untimed frame of the smallest scene with
     each solver first loads whatever the warm-up did not (the bodies' kernels, the other solver),
@@ -394,7 +408,7 @@ def scaling_rows(counts, frames: int, rounds: int, progress, solvers=TIMED_SOLVE
     runs: dict[tuple[str, int], list[dict]] = {key: [] for key in plan}
     for k in range(rounds):
         for solver, n in plan:
-            r = time_frames(dam_break(n, solver=solver), frames, name=f"dam-{n}")
+            r = time_frames(dam_break(n, solver=solver), name=f"dam-{n}", flow=flow)
             runs[solver, n].append(r)
             progress.step(f"{solver}, {r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame"
                           + (f" (round {k + 1} of {rounds})" if rounds > 1 else ""))
@@ -439,7 +453,7 @@ def median_startups(rounds: list[dict]) -> tuple[dict, dict]:
     return start, (missed[0] if missed else median(windows))
 
 
-def time_skips(count: int, frames: int, rounds: int, progress) -> dict:
+def time_skips(count: int, flow: float, rounds: int, progress) -> dict:
     """The dam break of ``count`` particles with and without bodies, and with 4 walls against 200
     static colliders, each scene's median of ``rounds`` rounds over the four (its every round's ms
     per frame beside it): the ratios compare phases of a few ms, which one disturbed run moves."""
@@ -451,7 +465,7 @@ def time_skips(count: int, frames: int, rounds: int, progress) -> dict:
     runs: dict[str, list[dict]] = {key: [] for key in scenes}
     for _ in range(rounds):
         for key, level in scenes.items():
-            runs[key].append(time_frames(level, frames, name=key))
+            runs[key].append(time_frames(level, name=key, flow=flow))
     progress.step("bodies and static colliders")
     return {key: median_round(runs[key]) for key in scenes}
 
@@ -491,10 +505,10 @@ def speed_probe(repeats: int = 15) -> float:
 
 
 def run(quick: bool = False, out: str = "bench-results", counts=None, frames=None, memory_counts=None,
-        pool=None, rounds=None, solvers=TIMED_SOLVERS) -> dict:
+        pool=None, rounds=None, solvers=TIMED_SOLVERS, flow=FLOW_TIMES) -> dict:
     folder = suite_folder(out, "perf")
     counts = counts or ((5_000, 10_000, 20_000, 40_000) if quick else (5_000, 10_000, 20_000, 40_000, 100_000))
-    frames = frames or (4 if quick else 12)
+    frames = frames or (4 if quick else 12)  # the sleeping pools' (the dam break is timed over its flow)
     rounds = rounds or (1 if quick else 3)
     # 100k runs 1.7 s of the dam break a solver (50-80 s each): the full run only
     memory_counts = memory_counts or ((10_000,) if quick else (10_000, 100_000))
@@ -512,9 +526,9 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     starts = [] if quick else [startup_round(levels, quick, progress)]
     warm_up()
     probes = [speed_probe()]
-    scaling = scaling_rows(counts, frames, rounds, progress, solvers)
+    scaling = scaling_rows(counts, flow, rounds, progress, solvers)
     n = counts[min(1, len(counts) - 1)]
-    skips = time_skips(n, frames, rounds, progress)
+    skips = time_skips(n, flow, rounds, progress)
     skips["sleeping"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames)
     skips["sleeping_flip"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames, solver="flip")
     progress.step("a settled pool asleep against it sloshing")
@@ -530,8 +544,8 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     starts.append(startup_round(levels, quick, progress))
     start, window = median_startups(starts)
     probes.append(speed_probe())
-    data = {"machine": {**machine(), "speed_probe_ns": probes}, "quick": quick, "scaling": scaling, "skips": skips,
-            "memory": memory, "startup": start, "window_startup": window}
+    data = {"machine": {**machine(), "speed_probe_ns": probes}, "quick": quick, "flow": flow, "scaling": scaling,
+            "skips": skips, "memory": memory, "startup": start, "window_startup": window}
     write_json(os.path.join(folder, "results.json"), data)
     write_report(folder, data)
     summary = {"cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"],
@@ -594,6 +608,12 @@ def write_report(folder: str, data: dict) -> None:
              "included), a particle-substep the same time shared by the substeps the step ran.", "",
              _probe_line(data["machine"].get("speed_probe_ns")), "",
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
+    if scaling:
+        flow = data.get("flow", FLOW_TIMES)
+        lines += [f"Each run times every frame of the column's first {flow:g} collapse times sqrt(a / g) (a its "
+                  "width): the front runs the tank's length, throws the boxes about and splashes up the far wall. "
+                  "Frames timed: " + ", ".join(f"{r['frames']} at {r['particles']:,}" for r in scaling
+                                               if r["solver"] == scaling[0]["solver"]) + ".", ""]
     rounds = len(scaling[0].get("rounds_ms_per_frame", [])) if scaling else 0
     if rounds > 1:
         lines += [f"Each row is the median of {rounds} rounds over all the rows; every round's ms per frame: "
@@ -634,7 +654,7 @@ def write_report(folder: str, data: dict) -> None:
                    ("first_steps_bytes_per_particle", "after 4 steps", ".0f")]
     lines += ["## Memory", "", markdown_table(data["memory"], memory_cols),
               "Resident memory the dam break adds in a fresh process once its own solver's kernels are loaded "
-              f"and freed memory handed back, after {MEMORY_FLOW_TIMES:g} collapse times sqrt(a / g) of the "
+              f"and freed memory handed back, after {FLOW_TIMES:g} collapse times sqrt(a / g) of the "
               "column (the bytes a particle), and after its first 4 steps.", ""]
     compiling = [r for r in data["memory"] if r.get("compiled_kernels")]
     if compiling:
