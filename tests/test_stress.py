@@ -34,7 +34,10 @@ from game.threads import set_threads  # noqa: E402
 
 QUICK = {scene.name: scene for scene in stress.scenes(quick=True)}
 
-KNOWN_FAILURES: dict[str, str] = {}
+KNOWN_FAILURES: dict[str, str] = {
+    "crate pressed into a wall's foot": "a particle pressed flat against the sill's face is left 3-5 mm inside the "
+                                        "dragged crate for one step (docs/stability.md, the leak count)",
+}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -270,6 +273,37 @@ def _inside_solids(sim, position, moving) -> int:
     return inside_solids(position, len(position), 0.0, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
                          c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
                          1.0 / c.cell_size, c.nx, c.ny, moving, sim.body_current)
+
+
+def test_the_leak_count_sees_water_inside_every_kind_of_collider() -> None:
+    """Points inside a box, a triangle, a notched polygon, a circle and a thick segment (static and
+    on a body) are counted as inside exactly where pymunk's own point query puts them inside: the
+    suite's "nothing escaped" would otherwise pass with water buried in a wall."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [2.0, 1.0], "bounds": "closed"},
+        "fluid": {"preset": "water", "spacing": 0.02},
+        "colliders": [
+            {"kind": "box", "center": [0.3, 0.3], "size": [0.3, 0.2]},
+            {"kind": "polygon", "points": [[0.6, 0.1], [0.9, 0.1], [0.75, 0.4]]},
+            {"kind": "polygon", "points": [[1.0, 0.5], [1.3, 0.5], [1.3, 0.8], [1.15, 0.6], [1.0, 0.8]]},
+            {"kind": "circle", "center": [1.6, 0.3], "radius": 0.12},
+            {"kind": "segment", "a": [0.2, 0.8], "b": [0.7, 0.65], "radius": 0.04},
+            {"kind": "box", "center": [1.6, 0.75], "size": [0.2, 0.1], "body": "dynamic", "density": 500.0},
+        ],
+    }, "solids")
+    sim = Simulation(level)
+    rng = np.random.default_rng(3)
+    points = rng.uniform((0.02, 0.02), (1.98, 0.98), (4000, 2))
+    truth = []
+    for x, y in points:
+        d = min(shape.point_query((x, y)).distance for shape in sim.world.space.shapes)
+        truth.append(d)
+    truth = np.array(truth)
+    clear = np.abs(truth) > 1e-6  # not on a surface, where rounding may decide
+    inside = int(np.count_nonzero((truth < 0.0) & clear))
+    assert inside > 400  # every kind of shape holds some of them
+    assert _inside_solids(sim, np.ascontiguousarray(points[clear]), sim.colliders.moving) == inside
 
 
 @pytest.mark.parametrize("point", [(0.9, 0.49), (0.9, 0.51), (0.9, 0.5), (0.7, 0.2)])

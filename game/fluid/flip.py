@@ -62,8 +62,7 @@ DIVERGED = 1e6  # a relative residual the solve gives up at: its pressure is dro
 COARSEST = 16
 COARSE_SWEEPS = 10
 OVERCORRECTION = 1.8
-INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside (the
-# overlap query skips a polygon whose box is not nearer than its threshold: 0 would skip them all)
+INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside
 
 
 @nb.njit(cache=True, _nrt=False)

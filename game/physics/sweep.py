@@ -271,14 +271,28 @@ def bury_edges(kind, radius, a, b, vertices, vertex_start, vertex_count, outer, 
 
 @nb.njit(cache=True, inline="always")
 def box_gap(k, px, py, kind, radius, a, b):
-    """A lower bound of the distance from p to polygon k: how far p lies outside the polygon's box
-    grown by its radius, along the farther axis (0 inside the box, and for other shapes)."""
-    if kind[k] != POLYGON:
-        return 0.0
+    """A lower bound of the signed distance from p to shape k: how far p lies outside the shape's
+    box grown by its radius, along the farther axis, negative inside the box (minus the distance
+    to its nearest side: the shape lies in its box, so nothing in it is deeper). A circle's box is
+    its centre's, a segment's its ends', a polygon's ``a`` to ``b``."""
     r = radius[k]
-    gx = max(a[k, 0] - r - px, px - b[k, 0] - r)
-    gy = max(a[k, 1] - r - py, py - b[k, 1] - r)
-    return max(gx, gy, 0.0)
+    if kind[k] == CIRCLE:
+        return max(abs(px - a[k, 0]), abs(py - a[k, 1])) - r
+    gx = max(min(a[k, 0], b[k, 0]) - px, px - max(a[k, 0], b[k, 0]))
+    gy = max(min(a[k, 1], b[k, 1]) - py, py - max(a[k, 1], b[k, 1]))
+    return max(gx, gy) - r
+
+
+@nb.njit(cache=True, inline="always")
+def box_missed(k, lo_x, lo_y, hi_x, hi_y, grow, kind, radius, a, b):
+    """True when the box ``lo``-``hi`` misses shape k's box grown by its radius and ``grow`` (a
+    circle's box is its centre's, a segment's its ends', a polygon's ``a`` to ``b``): a move with
+    that box cannot hit the shape (:func:`ray_shape` would find nothing)."""
+    r = radius[k] + grow
+    if kind[k] == CIRCLE:
+        return (lo_x > a[k, 0] + r or hi_x < a[k, 0] - r or lo_y > a[k, 1] + r or hi_y < a[k, 1] - r)
+    return (lo_x > max(a[k, 0], b[k, 0]) + r or hi_x < min(a[k, 0], b[k, 0]) - r
+            or lo_y > max(a[k, 1], b[k, 1]) + r or hi_y < min(a[k, 1], b[k, 1]) - r)
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
@@ -353,6 +367,8 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
             c = cy * gnx + cx
             for m in range(cell_start[c], cell_start[c + 1]):
                 k = cell_shapes[m]
+                if box_missed(k, lo_x, lo_y, hi_x, hi_y, grow, kind, radius, a, b):
+                    continue
                 t, nx, ny = ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start,
                                       vertex_count, outer)
                 if t < best_t:
