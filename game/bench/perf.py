@@ -204,7 +204,8 @@ def time_sim(sim, frames: int) -> dict:
         "us_per_particle_substep": total * 1e6 / max(substeps * n, 1),
         "phases_ms_per_frame": {k: v * 1000.0 / frames for k, v in phases.items()},
         "density_error": peak, "mean_density_error": float(sim.fluid.mean_density_error),
-        "substeps": sim.substeps_used, "substeps_run": substeps, "nan": sim.summary()["nan"],
+        "substeps": sim.substeps_used, "substeps_run": substeps, "substeps_per_step": substeps / max(steps, 1),
+        "nan": sim.summary()["nan"],
         "calls": dict(timer.calls),
         "asleep_share": asleep / max(steps * n, 1),
     }
@@ -556,6 +557,9 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
             "ms_per_frame_10k": next((r["ms_per_frame"] for r in rows if abs(r["particles"] - 10_000) < 500), None),
             "us_per_particle_step": min(r["us_per_particle_step"] for r in rows),
             "scaling_ratio": rows[-1]["us_per_particle_step"] / rows[0]["us_per_particle_step"],
+            # the larger columns flow faster (their speeds grow with the square root of their size)
+            # and take more substeps a step: a substep is the code's own unit of work
+            "scaling_ratio_per_substep": rows[-1]["us_per_particle_substep"] / rows[0]["us_per_particle_substep"],
         }
     return {"summary": summary, "exit": 0}
 
@@ -600,7 +604,8 @@ def write_report(folder: str, data: dict) -> None:
     cols = [("solver", "solver", ""), ("particles", "particles", "d"), ("ms_per_frame", "ms / frame", ".1f"),
             ("us_per_particle_step", "µs / particle-step", ".2f"),
             ("us_per_particle_substep", "µs / particle-substep", ".2f"), ("density_error", "peak density error", ".3f"),
-            ("substeps", "substeps", "d")] + [(f"ph_{k}", k, ".1f") for k in PHASES]
+            ("substeps_per_step", "substeps a step", ".2f"), ("substeps", "most", "d")] + [
+                (f"ph_{k}", k, ".1f") for k in PHASES]
     lines = ["# Performance", "", f"{'Quick' if data['quick'] else 'Full'} run on {data['machine']['platform']}, "
              f"{data['machine']['cpus']} CPUs, {data['machine']['kernel_threads']} kernel threads. "
              "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame. A "
