@@ -1046,7 +1046,7 @@ def _domain(size, kernel_radius: float):
     ``(lower, upper, raster_cell)``."""
     margin = MARGIN_RADII * kernel_radius
     lower, upper = (-margin, -margin), (size[0] + margin, size[1] + margin)
-    return lower, upper, max(2.0 * kernel_radius, 0.05)
+    return lower, upper, max(kernel_radius, 0.05)
 
 
 def _block_positions(emitter, spacing: float) -> np.ndarray:
