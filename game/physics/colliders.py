@@ -99,7 +99,11 @@ class ColliderSet:
         self.origin = (float(lower[0]), float(lower[1]))
         self.nx = max(1, int(math.ceil((upper[0] - lower[0]) / cell_size)))
         self.ny = max(1, int(math.ceil((upper[1] - lower[1]) / cell_size)))
-        cells: list[list[int]] = [[] for _ in range(self.nx * self.ny)]
+        # (cell, shape) pairs, shapes in index order, then sorted by cell (stable: each cell lists its
+        # shapes in index order). A list per cell of the grid held 56 bytes a cell that Python's
+        # allocator kept resident (30-50 bytes a particle of the dam break at 10k)
+        at: list[int] = []
+        shape_of: list[int] = []
         for k in self.static:
             lo, hi = self.bounds(int(k))
             x0 = max(0, int((lo[0] - cell_size - self.origin[0]) // cell_size))
@@ -108,12 +112,13 @@ class ColliderSet:
             y1 = min(self.ny - 1, int((hi[1] + cell_size - self.origin[1]) // cell_size))
             for cy in range(y0, y1 + 1):
                 row = cy * self.nx
-                for cx in range(x0, x1 + 1):
-                    cells[row + cx].append(int(k))
-        self.cell_start = np.zeros(len(cells) + 1, dtype=np.int64)
-        self.cell_start[1:] = np.cumsum([len(c) for c in cells])
-        flat = [k for c in cells for k in c]
-        self.cell_shapes = np.array(flat, dtype=np.int64)
+                at.extend(range(row + x0, row + x1 + 1))
+                shape_of.extend([int(k)] * max(x1 - x0 + 1, 0))
+        at_cell = np.array(at, dtype=np.int64)
+        order = np.argsort(at_cell, kind="stable")
+        self.cell_start = np.zeros(self.nx * self.ny + 1, dtype=np.int64)
+        self.cell_start[1:] = np.cumsum(np.bincount(at_cell, minlength=self.nx * self.ny))
+        self.cell_shapes = np.array(shape_of, dtype=np.int64)[order]
         # every static shape's box grown by its radius and a hair, so that a test against it is
         # never less careful than the kernels' own box tests (the sweep's skip, ``nothing_near``)
         self.static_box = np.zeros((self.count, 4))
