@@ -92,6 +92,13 @@ def settle(position, previous, velocity, calm, awake, active, count, limit2, sle
     calm_ = calm[:n]
     calm_ += calm_ < sleep_steps
     calm_ *= slow
+    if whole and n and int(calm_.min()) < sleep_steps:
+        # a particle not yet calm wakes all the water: no region needs to be found
+        awake_region[...] = True
+        active_region[...] = True
+        awake[:n] = True
+        active[:n] = True
+        return n
     region = _regions(position[:n], origin, inv_region, last, columns, work)
     # the regions of particles not yet calm marked restless (the calm ones all mark one spare entry)
     marks = work.view(_integers(work))[:, 1]
