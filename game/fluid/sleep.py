@@ -19,6 +19,9 @@ wakes the step after a fast particle, a body, a stream or a drain comes near; th
 regions around every restless one makes sure that a disturbance reaches sleeping water through
 water that moves. Everything depends only on the state, so sleeping keeps the simulation
 deterministic. ``sleep_speed = 0`` (the default of a level that does not ask for it) never sleeps.
+
+A grid solver's water sleeps all at once (``whole``): a region frozen in its pressure solve would
+be a wall the solve did not know, so every particle is awake while any region is.
 """
 
 from __future__ import annotations
