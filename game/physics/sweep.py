@@ -270,29 +270,31 @@ def bury_edges(kind, radius, a, b, vertices, vertex_start, vertex_count, outer, 
 
 
 @nb.njit(cache=True, inline="always")
+def shape_box(k, kind, a, b):
+    """Shape k's box without its radius (lo_x, lo_y, hi_x, hi_y): a circle's is its centre, a
+    segment's its ends', a polygon's ``a`` to ``b``."""
+    if kind[k] == CIRCLE:
+        return a[k, 0], a[k, 1], a[k, 0], a[k, 1]
+    return min(a[k, 0], b[k, 0]), min(a[k, 1], b[k, 1]), max(a[k, 0], b[k, 0]), max(a[k, 1], b[k, 1])
+
+
+@nb.njit(cache=True, inline="always")
 def box_gap(k, px, py, kind, radius, a, b):
     """A lower bound of the signed distance from p to shape k: how far p lies outside the shape's
-    box grown by its radius, along the farther axis, negative inside the box (minus the distance
-    to its nearest side: the shape lies in its box, so nothing in it is deeper). A circle's box is
-    its centre's, a segment's its ends', a polygon's ``a`` to ``b``."""
-    r = radius[k]
-    if kind[k] == CIRCLE:
-        return max(abs(px - a[k, 0]), abs(py - a[k, 1])) - r
-    gx = max(min(a[k, 0], b[k, 0]) - px, px - max(a[k, 0], b[k, 0]))
-    gy = max(min(a[k, 1], b[k, 1]) - py, py - max(a[k, 1], b[k, 1]))
-    return max(gx, gy) - r
+    box (:func:`shape_box`) grown by its radius, along the farther axis, negative inside the box
+    (minus the distance to its nearest side: the shape lies in its box, so nothing in it is
+    deeper)."""
+    lx, ly, hx, hy = shape_box(k, kind, a, b)
+    return max(lx - px, px - hx, ly - py, py - hy) - radius[k]
 
 
 @nb.njit(cache=True, inline="always")
 def box_missed(k, lo_x, lo_y, hi_x, hi_y, grow, kind, radius, a, b):
-    """True when the box ``lo``-``hi`` misses shape k's box grown by its radius and ``grow`` (a
-    circle's box is its centre's, a segment's its ends', a polygon's ``a`` to ``b``): a move with
-    that box cannot hit the shape (:func:`ray_shape` would find nothing)."""
+    """True when the box ``lo``-``hi`` misses shape k's box (:func:`shape_box`) grown by its radius
+    and ``grow``: a move with that box cannot hit the shape (:func:`ray_shape` would find nothing)."""
+    lx, ly, hx, hy = shape_box(k, kind, a, b)
     r = radius[k] + grow
-    if kind[k] == CIRCLE:
-        return (lo_x > a[k, 0] + r or hi_x < a[k, 0] - r or lo_y > a[k, 1] + r or hi_y < a[k, 1] - r)
-    return (lo_x > max(a[k, 0], b[k, 0]) + r or hi_x < min(a[k, 0], b[k, 0]) - r
-            or lo_y > max(a[k, 1], b[k, 1]) + r or hi_y < min(a[k, 1], b[k, 1]) - r)
+    return lo_x > hx + r or hi_x < lx - r or lo_y > hy + r or hi_y < ly - r
 
 
 @nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
