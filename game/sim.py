@@ -307,8 +307,9 @@ class Simulation:
         self.drain_boxes = [(z.min[0], z.min[1], z.max[0], z.max[1]) for z in level.zones if z.kind == "drain"]
 
         expected = sum(emitter_count(e, self.spacing, self.duration) for e in level.emitters)
-        # a grid solver carries no pressure between steps (nor calm counts, if its water does not sleep)
-        unused = (("pressure",) if self.sleep is not None else ("pressure", "calm")) if self.on_grid else ()
+        unused: tuple[str, ...] = ()
+        if self.on_grid:  # a grid solver carries no pressure between steps (nor calm counts, if it never sleeps)
+            unused = ("pressure",) if self.sleep is not None else ("pressure", "calm")
         self.particles = Particles(max(expected, 64), unused)
         self.contacts = Contacts(self._contact_capacity())
         self._work(self.particles.capacity)
