@@ -287,6 +287,7 @@ class Simulation:
         # resident bytes a particle in the 10k dam break)
         self.on_grid = getattr(self.fluid, "uses_colliders", False)
         self.fluid_sets_velocity = getattr(self.fluid, "sets_velocity", False)  # v after the clamp (viscosity)
+        self.spreads = getattr(self.fluid, "gap", 0.0) > 0.0  # a push apart after the substep (spread)
         self.grid = None if self.on_grid else Grid(lower, upper, h)
         shapes = [(shape, -1, group) for shape, group in self.world.static_shapes]
         for q, body in enumerate(self.world.bodies):
@@ -639,6 +640,10 @@ class Simulation:
         if not self.fluid_sets_velocity:
             update_velocity(p.position, p.previous, p.velocity, n, dt)
         self.fluid.viscosity(p, self.grid, dt, p.awake)
+        if self.spreads:  # (flip) particles that met pushed apart, the push clamped as a move is
+            p.previous[:n] = p.position[:n]
+            self.fluid.spread(p)
+            self._sweep(p.position, p.previous, n, current, current, self.hit_body, self.hit_move)
         if self.has_bodies and not self.on_grid:  # a grid solver's pressure gave the bodies their share
             self._couple(n, dt, current, keep)
         # a particle that became non-finite is removed before it can poison the grid

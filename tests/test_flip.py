@@ -295,3 +295,57 @@ def test_the_jet_leaves_the_torricelli_tank_at_the_speed_its_head_gives():
     result = run_case(case, "flip", 1 / 120, 0.02)
     assert result["nan"] == 0 and result["escaped"] == 0
     assert result["error"] < case.limit, result["speed_ratio"]
+
+
+def spread_once(positions, ids):
+    """One push apart (FlipSolver.spread, the water preset's ``min_gap``) of particles at
+    ``positions`` with ``ids``, on a grid without colliders: their positions afterwards, in the
+    order given."""
+    from game.fluid.particles import Particles
+    from game.fluid.presets import resolve_params
+    from game.physics.colliders import ColliderSet
+
+    solver = flip.FlipSolver(0.02, resolve_params("flip", "water"))
+    lower, upper = (0.0, 0.0), (1.0, 1.0)
+    solver.attach(ColliderSet([], lower, upper, 0.05), lower, upper, static=False)
+    particles = Particles(len(positions))
+    particles.add(np.asarray(positions, dtype=float), np.zeros((len(positions), 2)))
+    particles.ids[:len(positions)] = ids
+    solver._reserve(particles.capacity)
+    particles.previous[:len(positions)] = particles.position[:len(positions)]
+    solver.spread(particles)
+    return particles.position[:len(positions)].copy()
+
+
+def test_particles_at_one_point_are_pushed_apart_the_same_way_whatever_their_slots():
+    """Three particles at one point and one a millimetre beside them part (nothing else would:
+    they sample the same field), each by at most a quarter of a spacing, and each ends where it
+    would from any order of the slots; one two spacings away is not moved."""
+    spacing = 0.02
+    points = [(0.5, 0.5), (0.5, 0.5), (0.5, 0.5), (0.501, 0.5), (0.5, 0.5 + 2 * spacing)]
+    ids = [7, 3, 11, 5, 2]
+    moved = spread_once(points, ids)
+    first = moved[:4]
+    gaps = [np.hypot(*(first[i] - first[j])) for i in range(4) for j in range(i + 1, 4)]
+    assert min(gaps) > 0.1 * spacing, gaps
+    assert np.hypot(*(moved - np.asarray(points)).T).max() <= 0.25 * spacing + 1e-12
+    assert np.array_equal(moved[4], points[4])
+    order = [3, 0, 4, 2, 1]
+    again = spread_once([points[k] for k in order], [ids[k] for k in order])
+    assert np.array_equal(again, moved[order])
+
+
+def test_particles_squeezed_between_boxes_and_walls_part_again():
+    """The bench's dam break on flip, 5,000 particles, its three boxes thrown about and against
+    the far wall, for 5 collapse times: before the push apart (``min_gap``), particles squeezed
+    there met at one point and, sampling the same field, never parted again: 277 of them within
+    0.1 mm of another by then, in groups of up to about 100. Pushed apart, a pair that meets may
+    meet again while a box keeps squeezing it (docs/known-issues.md), but no group stays."""
+    from game.bench.perf import collapse_time
+
+    level = parse_level(dam_break(5000, solver="flip"), "dam break")
+    sim = Simulation(level)
+    sim.run(5.0 * collapse_time(level))
+    q = np.round(sim.particles.position[:sim.particles.count] / 1e-4).astype(np.int64)
+    _, counts = np.unique(q[:, 0] * 10_000_000 + q[:, 1], return_counts=True)
+    assert counts.max() <= 2 and int(counts[counts > 1].sum()) <= 0.001 * sim.particles.count, np.sort(counts)[-5:]

@@ -141,6 +141,8 @@ class PhaseTimer:
                     (sim, "_step_bodies", "bodies"), (sim, "_zones", "zones")]
         if sim.grid is not None:  # a grid solver sorts no neighbours
             instance.append((sim.grid, "sort", "grid"))
+        if sim.spreads:  # flip's push apart (its clamp is the sweep's)
+            instance.append((sim.fluid, "spread", "solver"))
         for owner, name, phase in instance:
             setattr(owner, name, self._wrap(phase, getattr(owner, name)))
         try:

@@ -48,6 +48,8 @@ import math
 import numba as nb
 import numpy as np
 
+from game.fluid.grid import counting_sort
+from game.fluid.kernels import COINCIDENT, separation_direction
 from game.physics.colliders import CIRCLE, POLYGON
 from game.physics.sweep import deepest_overlap, earliest_hit, signed_distance
 from game.threads import split
@@ -63,6 +65,7 @@ COARSEST = 16
 COARSE_SWEEPS = 10
 OVERCORRECTION = 1.8
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside
+SPREAD_TO = 0.5  # spacings: a pair nearer than min_gap is pushed apart to this (spread_apart)
 
 
 @nb.njit(cache=True, _nrt=False)
@@ -1276,6 +1279,61 @@ def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
+def spread_apart(start, stop, target, position, ids, ox, oy, dx, nx, ny, cell_start, order, gap, reach, awake):
+    """Each awake particle's ``target`` pushed away from the others nearer than ``gap``, into
+    ``position``: half of each such pair's shortfall to ``reach``, the whole push at most half
+    ``reach``. Two
+    particles at the very same point part along the deterministic
+    :func:`~game.fluid.kernels.separation_direction` of their ids. Gathers only (``target`` is
+    read, each particle writes its own slot), over the cells ``dx`` wide that
+    :func:`~game.fluid.grid.counting_sort` binned the targets into (in id order within a cell), so
+    the sum's order and its bits do not depend on the slots' order or the thread count; a
+    non-finite neighbour is passed over."""
+    inv = 1.0 / dx
+    gap2 = gap * gap
+    most = 0.5 * reach
+    for p in range(start, stop):
+        px = target[p, 0]
+        py = target[p, 1]
+        position[p, 0] = px
+        position[p, 1] = py
+        if not awake[p]:
+            continue
+        # only the cells the gap around the particle reaches
+        i0 = min(max(int(math.floor((px - gap - ox) * inv)), 0), nx - 1)
+        i1 = min(max(int(math.floor((px + gap - ox) * inv)), 0), nx - 1)
+        j0 = min(max(int(math.floor((py - gap - oy) * inv)), 0), ny - 1)
+        j1 = min(max(int(math.floor((py + gap - oy) * inv)), 0), ny - 1)
+        sx = 0.0
+        sy = 0.0
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                c = j * nx + i
+                for k in range(cell_start[c], cell_start[c + 1]):
+                    q = order[k]
+                    rx = px - target[q, 0]
+                    ry = py - target[q, 1]
+                    r2 = rx * rx + ry * ry
+                    if not r2 < gap2 or q == p:  # (a NaN distance is not under the gap)
+                        continue
+                    r = math.sqrt(r2)
+                    if r < COINCIDENT:
+                        ux, uy = separation_direction(ids[q], ids[p])  # from q toward p
+                    else:
+                        ux = rx / r
+                        uy = ry / r
+                    push = 0.5 * (reach - r)
+                    sx += push * ux
+                    sy += push * uy
+        length = math.sqrt(sx * sx + sy * sy)
+        if length > most:
+            sx *= most / length
+            sy *= most / length
+        position[p, 0] = px + sx
+        position[p, 1] = py + sy
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
 def settle_velocity(start, stop, position, previous, velocity, new_velocity, dt):
     """After the clamp: a particle it left where the field moved it (``velocity`` holds where that
     was) keeps its FLIP velocity; one it stopped gets ``v = (x - x_prev) / dt``."""
@@ -1316,6 +1374,7 @@ class FlipSolver:
         self.tolerance = float(params["tolerance"])
         self.iterations = int(params["iterations"])
         self.separation = int(params["separation"])
+        self.gap = float(params["min_gap"]) * spacing
         self.rest_mass = (self.kernel_radius / self.spacing) ** 2
         self.max_density_error = 0.0
         self.mean_density_error = 0.0
@@ -1375,6 +1434,7 @@ class FlipSolver:
         self.cell = np.zeros((nx, ny), np.int8)  # which cells hold a particle (the solve asks no more)
         self.fluid = np.zeros((nx, ny), np.int8)
         self.index = np.zeros((nx, ny), np.int32)
+        self.cell_start = np.zeros(nx * ny + 1 if self.gap > 0.0 else 0, np.int32)
         self.system = self._system(0)
         self.blocks = np.full((nx // 2 + 1, ny // 2 + 1), -1, np.int32)  # a level's 2 x 2 blocks, while it is made
         self.levels = self._levels(0)
@@ -1414,6 +1474,10 @@ class FlipSolver:
             return
         self.capacity = capacity
         self.new_velocity = np.zeros((capacity, 2), np.float32)  # a velocity to 7 digits
+        # spread() comes after the new velocities are taken (settle_velocity): its binning of the
+        # particles into the cells (the order and each slot's cell) is kept in their memory
+        ints = self.new_velocity.reshape(-1).view(np.int32)
+        self.order, self.slot_cell = ints[:capacity], ints[capacity:]
 
     def rows(self, capacity: int) -> np.ndarray:
         """A (capacity, 2) single precision buffer whose contents the next substep overwrites (the
@@ -1538,6 +1602,24 @@ class FlipSolver:
         split(to_particles, particles.count, particles.position, particles.previous, particles.velocity,
               self.new_velocity, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.v, self.u_old,
               self.v_old, self.flip, self.flip_slow, self.slow2, self.ahead2, particles.awake)
+
+    def spread(self, particles) -> None:
+        """After the substep: the particles nearer each other than ``min_gap`` pushed apart to
+        :data:`SPREAD_TO` of a spacing from where they are (``previous``, which the Simulation has
+        set to their positions) into ``position`` (:func:`spread_apart`). The Simulation clamps
+        that move like any other, so no push crosses a wall, and no velocity changes. Nothing else
+        keeps two particles apart: they sample the same field, so two that meet (where a body
+        squeezes water against a wall, the clamp and the push-out put particles on one point)
+        would move as one for good, and a cell holding such a group counts it many times. Only
+        pairs far nearer than water's particles come at rest are pushed: calm water is left as
+        it is (wider gaps stirred it: docs/solvers.md)."""
+        n = particles.count
+        start = particles.previous
+        counting_sort(start, particles.ids, n, self.origin[0], self.origin[1], 1.0 / self.kernel_radius,
+                      1.0 / self.kernel_radius, self.nx, self.ny, self.cell_start, self.order, self.slot_cell)
+        split(spread_apart, n, start, particles.position, particles.ids, self.origin[0], self.origin[1],
+              self.kernel_radius, self.nx, self.ny, self.cell_start, self.order, self.gap, SPREAD_TO * self.spacing,
+              particles.awake)
 
     def solve(self, dt: float, body_inverse: np.ndarray, body_previous: np.ndarray, body_current: np.ndarray,
               density: float) -> None:

@@ -83,6 +83,8 @@ SOLVER_PARAMETERS: dict[str, tuple[Parameter, ...]] = {
         Parameter("tolerance", 0.0, 0.1, "relative residual at which the pressure solve stops"),
         Parameter("separation", 0, 8, "pressure solves again with the cells left under tension opened to the air",
                   integer=True),
+        Parameter("min_gap", 0.0, 0.5, "particles nearer each other than this (in spacings) are pushed apart to half a "
+                  "spacing (0: never)"),
     ),
 }
 
@@ -141,6 +143,7 @@ PRESETS: dict[str, dict[str, dict[str, float]]] = {
             "iterations": 200,
             "tolerance": 3e-6,
             "separation": 2,
+            "min_gap": 0.1,
         },
     },
     "honey": {
