@@ -34,10 +34,9 @@ from game.threads import set_threads  # noqa: E402
 
 QUICK = {scene.name: scene for scene in stress.scenes(quick=True)}
 
-KNOWN_FAILURES: dict[str, str] = {
-    "crate pressed into a wall's foot": "a particle pressed flat against the sill's face is left 3-5 mm inside the "
-                                        "dragged crate for one step (docs/stability.md, the leak count)",
-}
+# scenes of the quick suite known to fail, with why (each an xfail that must fail: docs/stability.md);
+# none now (the squeeze scene passes since water pressed against a wall slides out of the body)
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -344,3 +343,40 @@ def test_a_long_step_is_cut_into_the_default_steps_substeps() -> None:
     sim = stress.build(QUICK["still tank dt=1/10"])
     sim.step()
     assert sim.summary()["max_substeps"] == 48
+
+
+def test_water_pressed_by_a_body_against_a_wall_ends_outside_both() -> None:
+    """Still particles all over the corner where a tilted crate is pressed into the foot of a sill
+    (the squeeze scene's situation: the body's corner or face against a wall or the floor, where
+    no two normals face each other), each put through one sweep: none is left inside the crate or
+    the walls. The static geometry's last word used to leave such a particle inside the body,
+    which freed it only at the next substep."""
+    level = parse_level({
+        "format": "splashbox.level/1",
+        "world": {"size": [2.0, 1.0], "bounds": "closed"},
+        "fluid": {"preset": "water", "spacing": 0.02},
+        "colliders": [
+            {"kind": "box", "center": [1.6, 0.1], "size": [0.2, 0.2]},
+            {"kind": "box", "center": [1.42, 0.115], "size": [0.2, 0.2], "angle": 0.35, "body": "dynamic",
+             "density": 500.0},
+        ],
+    }, "pressed")
+    sim = Simulation(level)
+    rng = np.random.default_rng(5)
+    points = rng.uniform((1.2, 0.0), (1.5, 0.3), (3000, 2))
+    position = points.copy()
+    previous = points.copy()
+    t = sim.body_current
+    n = len(position)
+    sim._sweep(position, previous, n, t, t, np.full(n, -1, dtype=np.int32), np.zeros((n, 2)))
+    from game.sim import inside_solids
+
+    c = sim.colliders
+    started = inside_solids(points, n, 0.5 * sim.particle_radius, c.kind, c.radius, c.a, c.b, c.vertices,
+                            c.vertex_start, c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0],
+                            c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, t)
+    assert started > 300  # many began inside the crate or the sill
+    left = inside_solids(position, n, 0.5 * sim.particle_radius, c.kind, c.radius, c.a, c.b, c.vertices,
+                         c.vertex_start, c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0],
+                         c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, t)
+    assert left == 0

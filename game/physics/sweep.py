@@ -29,6 +29,9 @@ NO_HIT = 2.0
 SWEEP_PASSES = 3
 PUSH_PASSES = 4  # push-out iterations for a particle that ends inside a collider
 STATIC_PASSES = 2  # then out of the static geometry only (a corner of two walls takes two)
+# a particle left inside a body slides along the wall it was pushed out of when the body's normal
+# there leans along the wall by at least this (the sine of its angle to the wall's normal)
+SLIDE_LEAN = 0.1
 
 
 @nb.njit(cache=True, inline="always")
@@ -480,6 +483,16 @@ def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertice
     if along < 0.0 or (along == 0.0 and tx * lx + ty * ly < 0.0):
         tx = -tx
         ty = -ty
+    return exit_along(px, py, lx, ly, tx, ty, k, grow, skin, kind, radius, a, b, vertices, vertex_start,
+                      vertex_count, outer, bx, by, angle)
+
+
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+def exit_along(px, py, lx, ly, tx, ty, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
+               outer, bx, by, angle):
+    """Where p (world; ``lx``, ``ly`` in the frame of shape k's body at ``bx``, ``by``, ``angle``)
+    leaves shape k grown by ``grow`` when moved along the unit direction t (that frame), plus the
+    skin; p itself when the line does not meet the shape on that side."""
     reach = shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count) + grow
     reach += math.sqrt(lx * lx + ly * ly) + 2.0 * grow
     fx = lx + reach * tx
@@ -490,6 +503,45 @@ def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertice
     ox = fx + t * (lx - fx) + skin * tx
     oy = fy + t * (ly - fy) + skin * ty
     return to_world(ox, oy, bx, by, angle)
+
+
+@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+def slide_along_wall(px, py, wall_nx, wall_ny, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
+                     outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
+                     body_current):
+    """p moved along the wall of normal ``wall_n`` it was pushed out of, out of the body whose
+    shape its centre lies in, to ``grow`` and the skin beyond it: the way along the wall the
+    body's normal at p leans to. p itself when its centre is in no body, when that normal meets
+    the wall square on (a face flat against the wall leaves no way out along it) or when the
+    slide would end inside the static geometry (a corner)."""
+    _, nx, ny, k = deepest_overlap(px, py, 0.0, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                                   cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
+                                   body_current)
+    if k < 0 or body[k] < 0:
+        return px, py
+    tx = -wall_ny
+    ty = wall_nx
+    lean = tx * nx + ty * ny
+    if lean < 0.0:
+        tx = -tx
+        ty = -ty
+        lean = -lean
+    if lean < SLIDE_LEAN:
+        return px, py
+    q = body[k]
+    bx = body_current[q, 0]
+    by = body_current[q, 1]
+    angle = body_current[q, 2]
+    lx, ly = to_local(px, py, bx, by, angle)
+    ltx, lty = rotate(tx, ty, -angle)
+    qx, qy = exit_along(px, py, lx, ly, ltx, lty, k, grow, skin, kind, radius, a, b, vertices, vertex_start,
+                        vertex_count, outer, bx, by, angle)
+    _, _, _, wall = deepest_overlap(qx, qy, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
+                                    cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving[:0],
+                                    body_current)
+    if wall >= 0:
+        return px, py
+    return qx, qy
 
 
 @nb.njit(cache=True, inline="always")
@@ -625,6 +677,9 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
         first_k = -1
         first_nx = 0.0
         first_ny = 0.0
+        wall_k = -1  # the last static shape that pushed the particle out, and its normal
+        wall_nx = 0.0
+        wall_ny = 0.0
         for _ in range(PUSH_PASSES):
             d, nx, ny, k = deepest_overlap(
                 ex, ey, particle_radius, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
@@ -647,6 +702,10 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
                 first_k = k
                 first_nx = nx
                 first_ny = ny
+            if body[k] < 0:
+                wall_k = k
+                wall_nx = nx
+                wall_ny = ny
             ex, ey, stopped_x, stopped_y = push_out(ex, ey, d, nx, ny, particle_radius, skin, fixed_x - previous[i, 0],
                                                     fixed_y - previous[i, 1], stopped_x, stopped_y)
         # the last word goes to the static geometry: a particle the passes above could not free
@@ -660,8 +719,19 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
             )
             if k < 0:
                 break
+            wall_k = k
+            wall_nx = nx
+            wall_ny = ny
             ex, ey, stopped_x, stopped_y = push_out(ex, ey, d, nx, ny, particle_radius, skin, fixed_x - previous[i, 0],
                                                     fixed_y - previous[i, 1], stopped_x, stopped_y)
+        # a particle the static geometry's last word left inside a body (pressed by the body's
+        # face or corner against a wall or the floor, where no two normals face each other) slides
+        # along that wall out of the body, if that leaves it clear of the static geometry: the way
+        # out the body's own push would only find at the next substep, from inside the wall
+        if wall_k >= 0:
+            ex, ey = slide_along_wall(ex, ey, wall_nx, wall_ny, particle_radius, skin, kind, radius, a, b, vertices,
+                                      vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x,
+                                      origin_y, inv_cell, gnx, gny, moving, body_current)
         # what the corrections undid of the move, taken together, is stopped too: a particle slid
         # out of a body's face into a pocket (between the body, the floor and a wall) was carried
         # back the way it came by two pushes, neither of which faced its move, and would otherwise
