@@ -1282,8 +1282,7 @@ def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy
 def spread_apart(start, stop, target, position, ids, ox, oy, dx, nx, ny, cell_start, order, gap, reach, awake):
     """Each awake particle's ``target`` pushed away from the others nearer than ``gap``, into
     ``position``: half of each such pair's shortfall to ``reach``, the whole push at most half
-    ``reach``. Two
-    particles at the very same point part along the deterministic
+    ``reach``. Two particles at the very same point part along the deterministic
     :func:`~game.fluid.kernels.separation_direction` of their ids. Gathers only (``target`` is
     read, each particle writes its own slot), over the cells ``dx`` wide that
     :func:`~game.fluid.grid.counting_sort` binned the targets into (in id order within a cell), so
