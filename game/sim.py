@@ -1092,9 +1092,8 @@ def _compile(solvers, part: str = "all") -> None:
     helper's being the shorter by the time it takes to start:
 
     - a particle solver's ``sweep`` is the swept clamp and the contact search (the scene is built,
-      its particles swept and their contacts found once), which share their distance functions,
-      and two small kernels the steps come to late; its ``rest`` the steps (the coupling among
-      them) and the summary;
+      its particles swept and their contacts found once), which share their distance functions;
+      its ``rest`` the steps (the coupling among them) and the summary;
     - a grid solver's ``sweep`` is its transfers to the grid and back and its pressure solve, on a
       grid without colliders (:func:`_grid_half`), its ``rest`` everything else, the clamp among it.
 
@@ -1115,13 +1114,9 @@ def _compile(solvers, part: str = "all") -> None:
         polygons = part == "all" or (part == "rest" and solver in grid_solvers)
         sim = Simulation(_warm_up_level(polygons, closed=part == "all"), solver=solver)
         if part == "sweep":
-            from game.fluid.kernels import density_errors
-
-            # first, two small kernels of the step that the other process comes to late (it then
-            # loads them): the halves even out
-            pair = np.zeros((1, 2))
-            update_velocity(pair, pair, pair, 1, sim.dt)
-            density_errors(np.zeros(1), 1, 1.0, np.ones(1, dtype=np.bool_))
+            # (the step's two small kernels that the other process comes to late, update_velocity and
+            # density_errors, compiled here too until the clamp grew the slide along a wall: its
+            # half is now the longer without them)
             p = sim.particles
             sim._sweep(p.position, p.previous, p.count, sim.body_previous, sim.body_current, sim.hit_body,
                        sim.hit_move)
