@@ -48,7 +48,7 @@ import math
 import numba as nb
 import numpy as np
 
-from game.fluid.grid import counting_sort
+from game.fluid.grid import cell_of, counting_sort
 from game.fluid.kernels import COINCIDENT, separation_direction
 from game.physics.colliders import CIRCLE, POLYGON
 from game.physics.sweep import deepest_overlap, earliest_hit, signed_distance
@@ -1299,10 +1299,8 @@ def spread_apart(start, stop, target, position, ids, ox, oy, dx, nx, ny, cell_st
         if not awake[p]:
             continue
         # only the cells the gap around the particle reaches
-        i0 = min(max(int(math.floor((px - gap - ox) * inv)), 0), nx - 1)
-        i1 = min(max(int(math.floor((px + gap - ox) * inv)), 0), nx - 1)
-        j0 = min(max(int(math.floor((py - gap - oy) * inv)), 0), ny - 1)
-        j1 = min(max(int(math.floor((py + gap - oy) * inv)), 0), ny - 1)
+        i0, j0 = cell_of(px - gap, py - gap, ox, oy, inv, inv, nx, ny)
+        i1, j1 = cell_of(px + gap, py + gap, ox, oy, inv, inv, nx, ny)
         sx = 0.0
         sy = 0.0
         for j in range(j0, j1 + 1):
