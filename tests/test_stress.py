@@ -264,12 +264,13 @@ def _sweep_one(sim, point):
     return position, previous
 
 
-def _inside_solids(sim, position, moving) -> int:
-    """How many of ``position`` lie inside a static collider or one of the ``moving`` shapes."""
+def _inside_solids(sim, position, moving, depth=0.0) -> int:
+    """How many of ``position`` lie deeper than ``depth`` inside a static collider or one of the
+    ``moving`` shapes."""
     from game.sim import inside_solids
 
     c = sim.colliders
-    return inside_solids(position, len(position), 0.0, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
+    return inside_solids(position, len(position), depth, c.kind, c.radius, c.a, c.b, c.vertices, c.vertex_start,
                          c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0], c.origin[1],
                          1.0 / c.cell_size, c.nx, c.ny, moving, sim.body_current)
 
@@ -369,14 +370,6 @@ def test_water_pressed_by_a_body_against_a_wall_ends_outside_both() -> None:
     t = sim.body_current
     n = len(position)
     sim._sweep(position, previous, n, t, t, np.full(n, -1, dtype=np.int32), np.zeros((n, 2)))
-    from game.sim import inside_solids
-
-    c = sim.colliders
-    started = inside_solids(points, n, 0.5 * sim.particle_radius, c.kind, c.radius, c.a, c.b, c.vertices,
-                            c.vertex_start, c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0],
-                            c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, t)
-    assert started > 300  # many began inside the crate or the sill
-    left = inside_solids(position, n, 0.5 * sim.particle_radius, c.kind, c.radius, c.a, c.b, c.vertices,
-                         c.vertex_start, c.vertex_count, c.outer, c.body, c.cell_start, c.cell_shapes, c.origin[0],
-                         c.origin[1], 1.0 / c.cell_size, c.nx, c.ny, c.moving, t)
-    assert left == 0
+    depth = 0.5 * sim.particle_radius
+    assert _inside_solids(sim, points, sim.colliders.moving, depth) > 300  # many began inside the crate or the sill
+    assert _inside_solids(sim, position, sim.colliders.moving, depth) == 0
