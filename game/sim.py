@@ -76,7 +76,7 @@ class Input:
 # -- per-particle passes ---------------------------------------------------------------------
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def predict(position, previous, velocity, count, gx, gy, dt, awake):
     """Gravity and prediction (step 4): v += g dt, x_prev = x, x += v dt (a sleeping particle
     stays where it is, at rest)."""
@@ -93,7 +93,7 @@ def predict(position, previous, velocity, count, gx, gy, dt, awake):
         position[i, 1] += velocity[i, 1] * dt
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def update_velocity(position, previous, velocity, count, dt):
     """v = (x - x_prev) / dt (step 8)."""
     inv = 1.0 / dt
@@ -120,7 +120,7 @@ def finite_mask(position, velocity, count, keep):
     return int(count - np.count_nonzero(ok))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def screen(position, previous, velocity, count, lo_x, lo_y, hi_x, hi_y, keep):
     """Find the particles that must go: a position or velocity that is not finite, or a position
     outside the rectangle (the far box around the world). ``keep[i]`` is True on entry for the
@@ -186,7 +186,7 @@ def count_in_rect(position, count, lo_x, lo_y, hi_x, hi_y):
     return int(np.count_nonzero(_inside(position, count, lo_x, lo_y, hi_x, hi_y)))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def body_impulses(count, particle_mass, dt, contact_span, contact_owner, contact_push, contact_point,
                   shape_body, hit_body, hit_move, position, body_center, impulse, keep):
     """Sum, in particle order, what the fluid gave each moving body this substep (step 9).
@@ -233,7 +233,7 @@ def body_impulses(count, particle_mass, dt, contact_span, contact_owner, contact
                 impulse[q, 7] += particle_mass * torque * torque / j2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def inside_solids(position, count, depth, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                   cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """How many particles lie deeper than ``depth`` inside a collider."""

@@ -473,7 +473,7 @@ def time_skips(count: int, flow: float, rounds: int, progress) -> dict:
     return {key: median_round(runs[key]) for key in scenes}
 
 
-@nb.njit(cache=True, fastmath=FAST)
+@nb.njit(cache=True, no_cfunc_wrapper=True, fastmath=FAST)
 def _probe_loop(xs, ys, rows, width, inv_h):
     """The neighbour passes' arithmetic (distance, kernel weight, direction sum) over fixed
     candidate rows: what the machine's speed does to them, whatever the code around them."""

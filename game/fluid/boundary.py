@@ -74,7 +74,7 @@ def wall_table(kernel_radius: float, spacing: float, samples: int = 400) -> np.n
     return table
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def wall_lookup(table, distance, kernel_radius, column):
     """Linear interpolation of one table column at ``distance`` (clamped to [0, h])."""
     if distance >= kernel_radius:

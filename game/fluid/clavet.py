@@ -56,7 +56,7 @@ from game.fluid.kernels import (
 from game.threads import cooperate, rendezvous
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def update_pressure(i, rho, rho_near, response, dt2, rest_density, rest_near_density, relaxation, near_stiffness,
                     pressure, pressure_step, near_pressure):
     """Pressure (eq. 2, clamped at zero) and near pressure (eq. 5, on excess near density only) of
@@ -78,7 +78,7 @@ def update_pressure(i, rho, rho_near, response, dt2, rest_density, rest_near_den
     near_pressure[i] = near_stiffness * stiffness * excess if excess > 0.0 else 0.0
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FAST)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, fastmath=FAST)
 def compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
                       contact_span, contact_distance, contact_normal, table,
                       density, active, rest_density, dt2, rest_near_density, relaxation, near_stiffness,
@@ -135,7 +135,7 @@ def compute_densities(start, stop, xs, ys, particle_cell, cell_start, nx, ny, ke
                         pressure, pressure_step, near_pressure)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def wall_push(table, distance, kernel_radius, half_dt2, pressure, near_pressure):
     """Push a wall gives a particle (along its normal): the pair term with the ghosts' own
     pressure taken as zero. Ghosts that mirrored the particle's pressure (twice the push) made a
@@ -145,7 +145,7 @@ def wall_push(table, distance, kernel_radius, half_dt2, pressure, near_pressure)
                        + near_pressure * wall_lookup(table, distance, kernel_radius, NEAR_PUSH))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_radius, half_dt2,
                      pressure_step, near_pressure):
     """The pair displacement of particle ``i`` when a neighbour sits at its very point: as in
@@ -168,7 +168,7 @@ def coincident_pairs(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_r
     return dx, dy_
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FAST)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, fastmath=FAST)
 def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, dt,
                     pressure_step, near_pressure, contact_span, contact_distance, contact_normal,
                     table, displacement, contact_push, awake, max_move, budget):
@@ -226,7 +226,7 @@ def relax_positions(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny,
         displacement[i, 1] = dy_
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def apply_moves(start, stop, position, displacement, contact_span, contact_distance, contact_normal, xs, ys):
     """Move every particle of the range by its displacement; its contacts follow by their normal
     (linearised) and its coordinate columns are refreshed."""
@@ -241,7 +241,7 @@ def apply_moves(start, stop, position, displacement, contact_span, contact_dista
             contact_distance[slot] += dx * contact_normal[slot, 0] + dy * contact_normal[slot, 1]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def columns(start, stop, pairs, first, second):
     """``first, second = pairs[start:stop, 0], pairs[start:stop, 1]``: the neighbour loops read
     coordinates from contiguous columns."""
@@ -250,7 +250,7 @@ def columns(start, stop, pairs, first, second):
         second[i] = pairs[i, 1]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def start_substep(start, stop, position, xs, ys, budget, allowance, contact_span, contact_push):
     """A relaxation's first touch of its range: coordinate columns, each particle's move budget
     for the substep, no wall push yet."""
@@ -264,7 +264,7 @@ def start_substep(start, stop, position, xs, ys, budget, allowance, contact_span
 
 # inlined into velocity_passes, its one caller (one compile instead of two), whose fastmath it then
 # takes: the rest of that sequence only copies numbers, which reassociation cannot change
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def velocity_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start, nx, ny, kernel_radius, dt, sigma,
                        beta, pair_limit, xsph, new_velocity, awake):
     """The velocity passes in one gather over the velocities the step left: the pairwise
@@ -327,7 +327,7 @@ def velocity_smoothing(start, stop, xs, ys, vxs, vys, particle_cell, cell_start,
         new_velocity[i, 1] = vy
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FAST)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, fastmath=FAST)
 def velocity_passes(start, stop, thread, parts, sync, position, velocity, xs, ys, vxs, vys, particle_cell,
                     cell_start, nx, ny, kernel_radius, dt, sigma, beta, pair_limit, xsph, new_velocity, awake):
     """:func:`velocity_smoothing` as one :func:`~game.threads.cooperate` call: the coordinate and
@@ -358,7 +358,7 @@ def smooth_velocities(particles, grid, solver, dt: float, awake) -> None:
     )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def mean_compression(density, count, rest_density):
     """Mean of max(rho / rho0 - 1, 0): the compression the relaxation must remove (fixed order)."""
     total = 0.0
@@ -369,7 +369,7 @@ def mean_compression(density, count, rest_density):
     return total / count if count else 0.0
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True)
 def relaxation_passes(start, stop, thread, parts, sync, count, position, xs, ys, ids, particle_cell, cell_start, nx,
                       ny, kernel_radius, dt, contact_span, contact_distance, contact_normal, table, density, active,
                       awake, rest_density, rest_near_density, relaxation, near_stiffness, memory, iterations,

@@ -68,7 +68,7 @@ INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside
 SPREAD_TO = 0.5  # spacings: a pair nearer than min_gap is pushed apart to this (spread_apart)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_owner, v_closed, v_owner,
              kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes,
              origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
@@ -138,7 +138,7 @@ def classify(i0, i1, j0, j1, ox, oy, dx, nx, ny, solid, cell_owner, u_closed, u_
                 v_owner[i, j] = body[k]
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def cover_faces(q, ox, oy, dx, nx, ny, solid, u_closed, u_owner, v_closed, v_owner, cover, box, kind, radius, a, b,
                 vertices, vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y,
                 inv_cell, gnx, gny, moving, body_current):
@@ -188,7 +188,7 @@ COVER = 7  # numbers a face near a body gets in the cover buffer: lines from bel
 # across (in cells) the lines from below reach the body; the same from above
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _slot(box, q, axis, i, j):
     """Where u (``axis`` 0) or v (1) face (i, j) starts in the cover buffer of body ``q``'s box."""
     i0 = box[q, 0]
@@ -197,7 +197,7 @@ def _slot(box, q, axis, i, j):
     return box[q, 4 + axis] + ((i - i0) * rows + (j - j0)) * COVER
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, sin, kind, radius, a, b, vertices,
            vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny,
            moving, body_current):
@@ -274,7 +274,7 @@ def _cover(cover, at, owner, i, j, sx, sy, ax, ay, ext_lo, ext_hi, dx, q, cos, s
         owner[i, j] = q
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _reach(near, far, extend, x, y, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
            body, moving, body_current):
     """Where a line from an end outside body ``q`` (signed distance ``near``) reaches it, in cells
@@ -291,7 +291,7 @@ def _reach(near, far, extend, x, y, q, cos, sin, kind, radius, a, b, vertices, v
 
 
 # (not inlined either: _cover would hold five copies of it)
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, moving,
                    body_current):
     """Signed distance from p (world) to body ``q``'s nearest moving shape (below 0: inside);
@@ -311,7 +311,7 @@ def _body_distance(px, py, q, cos, sin, kind, radius, a, b, vertices, vertex_sta
     return best
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def body_box(q, kind, radius, a, b, vertices, vertex_start, vertex_count, body, moving, body_current):
     """Body ``q``'s box in the world now (its moving shapes', grown by their radii): a plank's is
     as long and as thin as the plank, where a box of its reach would be as tall as it is long."""
@@ -353,7 +353,7 @@ def body_box(q, kind, radius, a, b, vertices, vertex_start, vertex_count, body, 
     return lo_x, lo_y, hi_x, hi_y
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def open_share(ox, oy, dx, nx, ny, share, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """Each cell centre's share of the particles a uniform water around it would give it, with the
@@ -386,20 +386,20 @@ def open_share(ox, oy, dx, nx, ny, share, kind, radius, a, b, vertices, vertex_s
             share[i, j] = value if value > 0.05 else 1.0
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _add_inside(field, i, j, ni, nj, value):
     if 0 <= i < ni and 0 <= j < nj:
         field[i, j] += value
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _weights(f):
     """Cell index and the linear weight of the next node for a position ``f`` in node units."""
     i = int(math.floor(f))
     return i, f - i
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _bilinear(fx, fy):
     """The node below and left of node coordinates (fx, fy) and the bilinear weights of it and the
     three others: (i, j, w00, w10, w01, w11)."""
@@ -408,7 +408,7 @@ def _bilinear(fx, fy):
     return i, j, (1.0 - tx) * (1.0 - ty), tx * (1.0 - ty), (1.0 - tx) * ty, tx * ty
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _splat(field, weight, fx, fy, value):
     """Add ``value`` with bilinear weights at node coordinates (fx, fy) to ``field`` and the weights
     to ``weight``; nothing when the four nodes are not all inside."""
@@ -424,7 +424,7 @@ def _splat(field, weight, fx, fy, value):
         weight[i + 1, j + 1] += w11
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell):
     """Each particle's velocity onto the faces (bilinear weights; ``u``, ``v`` end as the weighted
     means), its weight onto the cells' centres (``mass``: particles per cell) and its cell
@@ -462,7 +462,7 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
                 v[i, j] /= vw[i, j]
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current):
     """A closed face moves with what closes it: a static collider not at all, a body with its
     velocity at the face's centre over this substep (its transforms before and after it)."""
@@ -479,27 +479,27 @@ def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_
                 v[i, j] = 0.0 if q < 0 else body_v(i, ox, dx, inv, body_previous, body_current, q)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def body_u(j, oy, dx, inv, body_previous, body_current, q):
     """Body ``q``'s horizontal velocity over the substep (1 / ``inv`` long) at row ``j``'s u faces."""
     return (_moved(body_previous, body_current, q, 0, inv)
             - _moved(body_previous, body_current, q, 2, inv) * oy_of(j, oy, dx, body_current, q))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def body_v(i, ox, dx, inv, body_previous, body_current, q):
     """The same upward, at column ``i``'s v faces."""
     return (_moved(body_previous, body_current, q, 1, inv)
             + _moved(body_previous, body_current, q, 2, inv) * ox_of(i, ox, dx, body_current, q))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _moved(body_previous, body_current, q, c, inv):
     """Body ``q``'s velocity over the substep in transform component ``c`` (x, y, angle)."""
     return (body_current[q, c] - body_previous[q, c]) * inv
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def extrapolate(nx, ny, u, u_known, v, v_known, layers):
     """Give the open faces no particle or fluid cell defines (``*_known`` 0) the mean of their
     known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face)."""
@@ -549,7 +549,7 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers):
                     v_known[i, j] = mark
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage):
     """Which faces hold a value before extrapolation: closed ones, and open ones a particle
     reached (``stage`` 0, before the solve) or next to a water cell or an air cell that holds
@@ -583,7 +583,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
                 v_known[i, j] = 1 if vw[i, j] > 0.0 else 0
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs,
              airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
@@ -697,7 +697,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
     return m, entries, worst, total
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def solve_pressure(m, tolerance, max_iterations, ci, cj, left, right, down, up, wr, wu, diag, rhs, x, res, z, d, az,
                    entries, entry_cell, entry_body, entry_w, body_inverse, body_sum, scale, warm, agg, level_start,
                    cmap, lci, lcj, lleft, lright, ldown, lup, lagg, lwr, lwu, ldiag, lb, lx):
@@ -755,7 +755,7 @@ def solve_pressure(m, tolerance, max_iterations, ci, cj, left, right, down, up, 
     return iterations, relative
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid):
     """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 elsewhere."""
     for i in range(nx):
@@ -772,7 +772,7 @@ def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fl
                 fluid[i, j] = 0  # (the test reads the particle counts, not these marks)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def open_tension(m, x, ci, cj, fluid):
     """Water cannot pull: each of the ``m`` cells the solve left under tension (x < 0) opens to the
     air (``fluid`` 2), and the solve is to run again without it (its particles fly on with the faces
@@ -792,7 +792,7 @@ def open_tension(m, x, ci, cj, fluid):
     return opened
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owner, mass, rest_mass, share, fluid,
                    index, x, entries, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
                    body_sum, scale):
@@ -858,7 +858,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
                     body_inverse[q, 2]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _entry(entry_cell, entry_body, entry_w, entry_shift, n, k, q, wx, wy, arm, shift):
     """Record entry ``n`` (water cell ``k`` beside a face of body ``q``: w = (wx, wy, arm), the
     face's hydrostatic ``shift``); returns the count of entries."""
@@ -873,7 +873,7 @@ def _entry(entry_cell, entry_body, entry_w, entry_shift, n, k, q, wx, wy, arm, s
 
 # a function of its own, not inlined: assemble calls it for each of a cell's four faces, and four
 # inlined copies took 2 s more of the first compile than one compiled function (the same bits)
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _side(cover, box, q, axis, fi, fj, upper, closed, k, cx, cy, nx_, ny_, dx, dt, gx, gy, inv, body_inverse,
           body_previous, body_current, entry_cell, entry_body, entry_w, entry_shift, entries):
     """Water cell ``k`` (centre (cx, cy)) at its face (fi, fj) of ``axis`` (0: u, 1: v), whose
@@ -907,19 +907,19 @@ def _side(cover, box, q, axis, fi, fj, upper, closed, k, cx, cy, nx_, ny_, dx, d
     return w, moved, entries
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def oy_of(j, oy, dx, body_current, q):
     """Height of row ``j``'s cell centres above body ``q``'s centre."""
     return oy + (j + 0.5) * dx - body_current[q, 1]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def ox_of(i, ox, dx, body_current, q):
     """The same across, for column ``i``."""
     return ox + (i + 0.5) * dx - body_current[q, 0]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _row(k, x, diag, left, right, down, up, wr, wu):
     """(A x)[k] for the cells' matrix A without the bodies' entries: the diagonal, less each open
     link's weight times the neighbour (cell k's links right and up weigh ``wr[k]``, ``wu[k]``)."""
@@ -935,7 +935,7 @@ def _row(k, x, diag, left, right, down, up, wr, wu):
     return t
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _multiply(m, d, out, diag, left, right, down, up, wr, wu, entries, entry_cell, entry_body, entry_w, body_inverse,
               body_sum, scale):
     """out = (A + W^T M^-1 W scale) d; returns d . out."""
@@ -961,7 +961,7 @@ def _multiply(m, d, out, diag, left, right, down, up, wr, wu, entries, entry_cel
     return dot
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _ground_sealed(m, left, right, down, up, diag, airy, group, queue):
     """Give every group of water cells that no air face bounds (water sealed in static solids, in a
     kinematic body, or between a body and a wall) one air face of its own at its first cell:
@@ -993,13 +993,13 @@ def _ground_sealed(m, left, right, down, up, diag, airy, group, queue):
             diag[start] += 1.0
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _theta(mass, rest_mass, share, i, j):
     """The surface's share of the way from water cell (i, j) toward an air cell's centre."""
     return _surface_share(mass[i, j] / (rest_mass * share[i, j]))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _surface_share(filled):
     """Where the water's surface lies, from a cell's centre toward an air cell's, as a share of the
     way (the ghost fluid boundary: the air's zero pressure there instead of at the air cell's
@@ -1015,13 +1015,13 @@ def _surface_share(filled):
     return min(max(s, 0.2), 1.0)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _holds(i, j, cell, solid):
     """Cell (i, j) (inside the grid) has a particle in it and no solid."""
     return 0 <= i < cell.shape[0] and 0 <= j < cell.shape[1] and cell[i, j] > 0 and not solid[i, j]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _beside_air(i, j, nx, ny, cell, solid):
     """Cell (i, j) has a neighbour inside the grid with no particle and no solid in it."""
     for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
@@ -1032,7 +1032,7 @@ def _beside_air(i, j, nx, ny, cell, solid):
     return False
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _filled(i, j, nx, ny, cell, solid):
     """Cell (i, j) holds water or is solid (outside the grid counts as solid)."""
     if i < 0 or j < 0 or i >= nx or j >= ny:
@@ -1040,7 +1040,7 @@ def _filled(i, j, nx, ny, cell, solid):
     return cell[i, j] > 0 or solid[i, j] != 0
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _smooth(s, e, step, b, x, left, right, down, up, wr, wu, diag):
     """One Gauss-Seidel sweep over cells ``s`` to ``e`` (forward for ``step`` 1, backward for -1) of
     A x = b, A the cells' matrix without the bodies' entries (neighbour k: its link's weight)."""
@@ -1061,7 +1061,7 @@ def _smooth(s, e, step, b, x, left, right, down, up, wr, wu, diag):
         k += step
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def _coarsest(s, e, b, x, left, right, down, up, wr, wu, diag):
     """The coarsest level's solve: ``COARSE_SWEEPS`` Gauss-Seidel sweeps each way (symmetric)."""
     forward, backward = np.int64(1), np.int64(-1)  # (literals compile _smooth once more for each)
@@ -1070,7 +1070,7 @@ def _coarsest(s, e, b, x, left, right, down, up, wr, wu, diag):
         _smooth(s, e, backward, b, x, left, right, down, up, wr, wu, diag)
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _restrict(s, e, b, x, left, right, down, up, wr, wu, diag, agg, coarse_b):
     """Add each cell's residual b - A x to its block's right-hand side on the next level."""
     for k in range(s, e):
@@ -1079,7 +1079,7 @@ def _restrict(s, e, b, x, left, right, down, up, wr, wu, diag, agg, coarse_b):
             coarse_b[c] += b[k] - _row(k, x, diag, left, right, down, up, wr, wu)
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _coarsen(s, e, ci, cj, left, right, down, up, wr, wu, diag, agg, cmap, first, lci, lcj, lleft, lright, ldown, lup,
              lwr, lwu, ldiag):
     """The next level of cells ``s`` to ``e``: each block of 2 x 2 of them one cell (its index
@@ -1139,7 +1139,7 @@ def _coarsen(s, e, ci, cj, left, right, down, up, wr, wu, diag, agg, cmap, first
     return end
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _hierarchy(m, ci, cj, left, right, down, up, wr, wu, diag, agg, start, cmap, lci, lcj, lleft, lright, ldown, lup,
                lagg, lwr, lwu, ldiag):
     """The multigrid levels below the water's cells (``_coarsen``), level l >= 1 in ``start[l - 1]``
@@ -1169,7 +1169,7 @@ def _hierarchy(m, ci, cj, left, right, down, up, wr, wu, diag, agg, start, cmap,
     return levels
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, start, lleft, lright, ldown, lup, lagg,
                   lwr, lwu, ldiag, lb, lx):
     """z = B res for one V-cycle of the levels (``_hierarchy``): a forward Gauss-Seidel sweep on
@@ -1212,7 +1212,7 @@ def _precondition(m, res, z, left, right, down, up, wr, wu, diag, agg, levels, s
     return total
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def _sample(field, fx, fy):
     """Bilinear value of a face array at node coordinates (fx, fy), clamped to its extent."""
     ni = field.shape[0]
@@ -1227,7 +1227,7 @@ def _sample(field, fx, fy):
             + (1.0 - tx) * ty * field[i, j + 1] + tx * ty * field[i + 1, j + 1])
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, _nrt=False)
 def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy, dx, dt, u, v, du, dv, flip,
                  flip_slow, slow2, ahead2, awake):
     """Each particle's new velocity (FLIP: its own plus the field's change, blended with the field's
@@ -1278,7 +1278,7 @@ def to_particles(start, stop, position, previous, velocity, new_velocity, ox, oy
         position[p, 1] = velocity[p, 1]
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, _nrt=False)
 def spread_apart(start, stop, target, position, ids, ox, oy, dx, nx, ny, cell_start, order, gap, reach, awake):
     """Each awake particle's ``target`` pushed away from the others nearer than ``gap``, into
     ``position``: half of each such pair's shortfall to ``reach``, the whole push at most half
@@ -1330,7 +1330,7 @@ def spread_apart(start, stop, target, position, ids, ox, oy, dx, nx, ny, cell_st
         position[p, 1] = py + sy
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, _nrt=False)
 def settle_velocity(start, stop, position, previous, velocity, new_velocity, dt):
     """After the clamp: a particle it left where the field moved it (``velocity`` holds where that
     was) keeps its FLIP velocity; one it stopped gets ``v = (x - x_prev) / dt``."""

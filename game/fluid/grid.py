@@ -19,7 +19,7 @@ import numpy as np
 from game.fluid.kernels import COLUMNS
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def cell_of(px, py, origin_x, origin_y, inv_width, inv_height, nx, ny):
     """Cell coordinates of a point, clamped into the grid."""
     cx = int(np.floor((px - origin_x) * inv_width))
@@ -35,7 +35,7 @@ def cell_of(px, py, origin_x, origin_y, inv_width, inv_height, nx, ny):
     return cx, cy
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_height, nx, ny, cell_start, order, cell):
     """Fill ``cell_start`` (ncells + 1), ``order`` (slot of the k-th particle in cell order) and
     ``cell`` (the cell of the k-th particle in that order; on the way, the cell of each slot).
@@ -75,7 +75,7 @@ def counting_sort(position, ids, count, origin_x, origin_y, inv_width, inv_heigh
             cell[k] = c
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def gather(order, count, rows, values, position, previous, velocity, pressure, ids, calm, awake, active):
     """Every carried array ``= array[order]`` over ``count`` slots, through the scratch ``rows``
     (count x 2) and ``values`` (int64; the sleeping state packed into one slot per particle). One

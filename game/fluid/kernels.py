@@ -34,7 +34,7 @@ INDEX = nb.uintp
 COLUMNS = 3
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def row_range(cell_start, nx, ny, cell, dy):
     """Slot range [lo, hi) of the cells within :data:`COLUMNS` left and right of ``cell``, shifted
     by ``dy`` rows: every particle within a kernel radius of one in ``cell`` lies in the three.
@@ -51,7 +51,7 @@ def row_range(cell_start, nx, ny, cell, dy):
     return INDEX(cell_start[row + left]), INDEX(cell_start[row + right + 1])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def separation_direction(id_i, id_j):
     """Unit vector from particle i toward j for two particles at the same point.
 
@@ -65,7 +65,7 @@ def separation_direction(id_i, id_j):
     return sign * math.cos(angle), sign * math.sin(angle)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def pair_direction(xs, ys, ids, i, j, kernel_radius):
     """For the branching neighbour loops: (inside, w, ux, uy) of the pair i, j, with w = 1 - r / h
     and u the unit vector from i toward j; a pair at the very same point takes the deterministic
@@ -86,7 +86,7 @@ def pair_direction(xs, ys, ids, i, j, kernel_radius):
     return True, 1.0 - r / kernel_radius, ux, uy
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def capped_move(dx, dy, max_move, budget, i):
     """A pass's move (dx, dy) of particle ``i``, shortened to ``max_move`` and to what is left of
     the particle's budget for this substep, which it then spends. Returns (dx, dy, scale)."""
@@ -99,7 +99,7 @@ def capped_move(dx, dy, max_move, budget, i):
     return dx * scale, dy * scale, scale
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def density_errors(density, count, rest_density, active):
     """(largest, mean absolute) relative deviation rho / rho_0 - 1 over the active particles, in a
     fixed order (sleeping water far from moving water has no density computed)."""

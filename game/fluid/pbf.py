@@ -55,7 +55,7 @@ from game.threads import cooperate, rendezvous, split
 MIN_DENOMINATOR = 0.25
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FAST)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, fastmath=FAST)
 def constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kernel_radius,
                     contact_span, contact_distance, contact_normal, table, rest_density, softness,
                     min_denominator, relaxation, weight, multiplier, step, density, awake, active):
@@ -123,7 +123,7 @@ def constraint_pass(start, stop, xs, ys, particle_cell, cell_start, nx, ny, kern
         multiplier[i] = old + increment
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def artificial_pressure(w, scorr_k, scorr_n, inv_w_dq):
     """s_corr = -k (W(r) / W(dq))^n (eq. 13), in the scaled multiplier units."""
     ratio = w * w * inv_w_dq
@@ -133,7 +133,7 @@ def artificial_pressure(w, scorr_k, scorr_n, inv_w_dq):
     return -scorr_k * value
 
 
-@nb.njit(cache=True, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, no_cpython_wrapper=True)
 def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, kernel_radius, scale, step,
                           scorr_k, scorr_n, inv_w_dq):
     """The pair correction of particle ``i`` when a neighbour sits at its very point, such pairs
@@ -157,7 +157,7 @@ def coincident_correction(xs, ys, ids, i, particle_cell, cell_start, nx, ny, ker
     return dx, dy_
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FAST)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, fastmath=FAST)
 def displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, ny, kernel_radius, scale,
                       step, scorr_k, scorr_n, inv_w_dq, contact_span, contact_distance, contact_normal,
                       table, displacement, contact_push, awake, max_move, budget):
@@ -212,7 +212,7 @@ def displacement_pass(start, stop, xs, ys, ids, particle_cell, cell_start, nx, n
         displacement[i, 1] = dy_
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True)
 def vorticity_field(start, stop, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius, inv_rest,
                     vorticity):
     """2-D vorticity (the z component of curl v) of every particle, SPH estimate (eq. 15)."""
@@ -244,7 +244,7 @@ def vorticity_field(start, stop, position, velocity, particle_cell, cell_start, 
         vorticity[i] = curl * inv_rest
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True)
 def vorticity_confinement(start, stop, position, velocity, particle_cell, cell_start, nx, ny, kernel_radius,
                           vorticity, strength, dt, new_velocity, awake):
     """Vorticity confinement (eq. 16): accelerate along N x omega, N the unit gradient of |omega|.
@@ -292,7 +292,7 @@ def vorticity_confinement(start, stop, position, velocity, particle_cell, cell_s
         new_velocity[i, 1] -= dt * a * nx_
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True)
 def projection_passes(start, stop, thread, parts, sync, position, xs, ys, ids, particle_cell, cell_start, nx, ny,
                       kernel_radius, dt, contact_span, contact_distance, contact_normal, table, rest_density,
                       softness, min_denominator, relaxation, chebyshev, iterations, warm_start, scale, scorr_k,

@@ -34,7 +34,7 @@ STATIC_PASSES = 2  # then out of the static geometry only (a corner of two walls
 SLIDE_LEAN = 0.1
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def to_local(px, py, tx, ty, angle):
     c = math.cos(angle)
     s = math.sin(angle)
@@ -43,21 +43,21 @@ def to_local(px, py, tx, ty, angle):
     return c * dx + s * dy, -s * dx + c * dy
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def to_world(px, py, tx, ty, angle):
     c = math.cos(angle)
     s = math.sin(angle)
     return c * px - s * py + tx, s * px + c * py + ty
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def rotate(px, py, angle):
     c = math.cos(angle)
     s = math.sin(angle)
     return c * px - s * py, s * px + c * py
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def ray_circle(sx, sy, dx, dy, cx, cy, radius):
     """Entering hit of ``s + t d`` (t in [0, 1]) with a circle: (t, nx, ny); t = NO_HIT if none."""
     fx = sx - cx
@@ -85,7 +85,7 @@ def ray_circle(sx, sy, dx, dy, cx, cy, radius):
     return t, nx / norm, ny / norm
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def ray_capsule(sx, sy, dx, dy, ax, ay, bx, by, radius):
     """Entering hit of ``s + t d`` with the capsule around segment a-b: (t, nx, ny)."""
     ex = bx - ax
@@ -120,7 +120,7 @@ def ray_capsule(sx, sy, dx, dy, ax, ay, bx, by, radius):
     return best_t, best_nx, best_ny
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def distance_segment(px, py, ax, ay, bx, by):
     """Distance from p to segment a-b and the unit direction from the segment to p."""
     ex = bx - ax
@@ -144,7 +144,7 @@ def distance_segment(px, py, ax, ay, bx, by):
     return 0.0, 0.0, 1.0
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Signed distance from p (in the shape's frame) to shape k's surface, and the outward normal.
 
@@ -217,7 +217,7 @@ def signed_distance(k, px, py, kind, radius, a, b, vertices, vertex_start, verte
     return best_d - radius[k], best_nx, best_ny
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True)
 def bury_edges(kind, radius, a, b, vertices, vertex_start, vertex_count, outer, static, samples=8, offset=1e-6):
     """Mark (``outer[v] = False``) every static polygon edge that lies against other static solids
     along its whole length: a box standing on the floor or against a wall, or sunk into it.
@@ -272,7 +272,7 @@ def bury_edges(kind, radius, a, b, vertices, vertex_start, vertex_count, outer, 
                 outer[v] = False
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def shape_box(k, kind, a, b):
     """Shape k's box without its radius (lo_x, lo_y, hi_x, hi_y): a circle's is its centre, a
     segment's its ends', a polygon's ``a`` to ``b``."""
@@ -281,7 +281,7 @@ def shape_box(k, kind, a, b):
     return min(a[k, 0], b[k, 0]), min(a[k, 1], b[k, 1]), max(a[k, 0], b[k, 0]), max(a[k, 1], b[k, 1])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def box_gap(k, px, py, kind, radius, a, b):
     """A lower bound of the signed distance from p to shape k: how far p lies outside the shape's
     box (:func:`shape_box`) grown by its radius, along the farther axis, negative inside the box
@@ -291,7 +291,7 @@ def box_gap(k, px, py, kind, radius, a, b):
     return max(lx - px, px - hx, ly - py, py - hy) - radius[k]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def box_missed(k, lo_x, lo_y, hi_x, hi_y, grow, kind, radius, a, b):
     """True when the box ``lo``-``hi`` misses shape k's box (:func:`shape_box`) grown by its radius
     and ``grow``: a move with that box cannot hit the shape (:func:`ray_shape` would find nothing)."""
@@ -300,7 +300,7 @@ def box_missed(k, lo_x, lo_y, hi_x, hi_y, grow, kind, radius, a, b):
     return lo_x > hx + r or hi_x < lx - r or lo_y > hy + r or hi_y < ly - r
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer):
     """Entering hit of the move s -> e (shape frame) with shape k grown by ``grow``: (t, nx, ny).
 
@@ -335,7 +335,7 @@ def ray_shape(k, sx, sy, ex, ey, grow, kind, radius, a, b, vertices, vertex_star
     return best_t, best_nx, best_ny
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer,
                  body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
                  body_previous, body_current):
@@ -412,7 +412,7 @@ def earliest_hit(sx, sy, ex, ey, first_pass, grow, kind, radius, a, b, vertices,
     return best_t, best_cx, best_cy, best_nx, best_ny, best_k
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body,
                     cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving, body_current):
     """The collider p overlaps most (distance below ``grow``): (distance, nx, ny, shape) or shape -1."""
@@ -447,7 +447,7 @@ def deepest_overlap(px, py, grow, kind, radius, a, b, vertices, vertex_start, ve
     return best_d, best_nx, best_ny, best_k
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
     """Distance from the shape frame's origin to the farthest point of shape k."""
     if kind[k] == CIRCLE:
@@ -460,7 +460,7 @@ def shape_extent(k, kind, radius, a, b, vertices, vertex_start, vertex_count):
     return far + radius[k]
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
               outer, body, body_current):
     """Move p (world) out of moving shape k along the shape's surface: back the way the particle
@@ -487,7 +487,7 @@ def slide_out(px, py, back_x, back_y, k, grow, skin, kind, radius, a, b, vertice
                       vertex_count, outer, bx, by, angle)
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def exit_along(px, py, lx, ly, tx, ty, k, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
                outer, bx, by, angle):
     """Where p (world; ``lx``, ``ly`` in the frame of shape k's body at ``bx``, ``by``, ``angle``)
@@ -505,7 +505,7 @@ def exit_along(px, py, lx, ly, tx, ty, k, grow, skin, kind, radius, a, b, vertic
     return to_world(ox, oy, bx, by, angle)
 
 
-@nb.njit(cache=True, _nrt=False, no_cpython_wrapper=True)
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False, no_cpython_wrapper=True)
 def slide_along_wall(px, py, wall_nx, wall_ny, grow, skin, kind, radius, a, b, vertices, vertex_start, vertex_count,
                      outer, body, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
                      body_current):
@@ -544,7 +544,7 @@ def slide_along_wall(px, py, wall_nx, wall_ny, grow, skin, kind, radius, a, b, v
     return qx, qy
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def push_out(ex, ey, d, nx, ny, particle_radius, skin, move_x, move_y, stopped_x, stopped_y):
     """One push-out of the point e, ``d`` from a surface of normal n, to its radius and skin; the
     part of the particle's move (``move``, less what was already ``stopped``) that went into the
@@ -559,7 +559,7 @@ def push_out(ex, ey, d, nx, ny, particle_radius, skin, move_x, move_y, stopped_x
     return ex, ey, stopped_x, stopped_y
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def nothing_near(sx, sy, ex, ey, grow, static_box, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx,
                  gny, body, moving, body_previous, body_current):
     """True when no collider can touch the move s -> e: the move's box, grown by ``grow``, misses
@@ -604,7 +604,7 @@ def nothing_near(sx, sy, ex, ey, grow, static_box, cell_start, cell_shapes, orig
 # allocates nothing): the arrays handed to the inlined skip test (nothing_near) were otherwise
 # counted up and down, atomically, for every particle, which made this loop 2.2 times slower than
 # numba's parallel transform of it (whose loop body is compiled without the counts)
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, _nrt=False)
 def sweep_particles(start, stop, position, previous, particle_radius, skin, fluid_friction,
                     kind, radius, a, b, vertices, vertex_start, vertex_count, outer, body, friction, elasticity,
                     cell_start, cell_shapes, static_box, origin_x, origin_y, inv_cell, gnx, gny, moving,
@@ -756,7 +756,7 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
             hit_move[i, 1] = target_y - fixed_y
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, no_cfunc_wrapper=True, nogil=True, _nrt=False)
 def find_contacts(start, stop, count, position, reach, kind, radius, a, b, vertices, vertex_start, vertex_count,
                   outer, body, group, cell_start, cell_shapes, origin_x, origin_y, inv_cell, gnx, gny, moving,
                   body_current, slots, contact_span, contact_distance, contact_normal, contact_owner, contact_point,
@@ -876,7 +876,7 @@ def body_reach(body_) -> float:
     return reach
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
 def out_of_reach(px, py, transforms, q, margin):
     """True when p (world) is farther than the body's reach plus ``margin`` from its origin."""
     dx = px - transforms[q, 0]
