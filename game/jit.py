@@ -1,4 +1,4 @@
-"""numba's compiler, made faster in two places with equivalents of its own code.
+"""numba's compiler, made faster in three places.
 
 - Typing a call (and every array index is one) looks up the call's implementation in a cache whose
   key holds the compile's options, and numba compares two sets of options by building a dict of
@@ -11,7 +11,14 @@
   start, 11,150 repeat one made before. The replacement remembers each answer (the signature and
   the implementation it names) and gives it again.
 
-Neither changes the compiled code, only how long the first start compiles (docs/performance.md).
+- A kernel called from Python gets a wrapper that unboxes each of its arguments (an array takes
+  a dozen lines of LLVM code), and LLVM optimises that wrapper as hard as the kernel: 0.3 s of a
+  70-array kernel's 0.75 s compile. The wrapper is marked to be compiled without optimisation;
+  the kernel it calls is optimised as before. A call from Python then costs 0.5 µs more at 70
+  arrays (5.1 µs against 4.6).
+
+None of them changes what a kernel computes, only how long the first start compiles
+(docs/performance.md).
 """
 
 from __future__ import annotations
@@ -24,6 +31,10 @@ try:
     from numba.core.types import functions as _functions
 except ImportError:  # pragma: no cover
     _functions = None
+try:
+    from numba.core import cpu as _cpu
+except ImportError:  # pragma: no cover
+    _cpu = None
 
 _defaults: dict[type, dict] = {}
 
@@ -86,5 +97,39 @@ def _install_calls() -> bool:
 numba_get_call_type = None  # numba's own, once replaced (for the tests)
 
 
+def _create_cpython_wrapper(self, library, fndesc, env, call_helper, release_gil=False):
+    """numba's ``create_cpython_wrapper``, its wrapper function marked ``optnone`` (and so
+    ``noinline``, which LLVM requires with it) as the wrapper's module joins the library."""
+    add = library.add_ir_module
+    name = fndesc.llvm_cpython_wrapper_name
+
+    def add_unoptimised(module):
+        for function in module.functions:
+            if function.name == name:
+                function.attributes.add("noinline")
+                function.attributes.add("optnone")
+        add(module)
+
+    library.add_ir_module = add_unoptimised
+    try:
+        numba_create_cpython_wrapper(self, library, fndesc, env, call_helper, release_gil)
+    finally:
+        del library.add_ir_module
+
+
+def _install_wrappers() -> bool:
+    context = getattr(_cpu, "CPUContext", None)
+    if context is None or not callable(getattr(context, "create_cpython_wrapper", None)):
+        return False
+    global numba_create_cpython_wrapper
+    numba_create_cpython_wrapper = context.create_cpython_wrapper
+    context.create_cpython_wrapper = _create_cpython_wrapper
+    return True
+
+
+numba_create_cpython_wrapper = None  # numba's own, once replaced (for the tests)
+
+
 INSTALLED = _install()
 CALLS_INSTALLED = _functions is not None and _install_calls()
+WRAPPERS_INSTALLED = _cpu is not None and _install_wrappers()

@@ -60,3 +60,39 @@ def test_a_call_that_cannot_be_typed_still_fails_every_time():
     for _ in range(2):
         with pytest.raises(errors.TypingError):
             fnty.get_call_type(context, (types.unicode_type, types.float64), {})
+
+
+@pytest.mark.skipif(not jit.WRAPPERS_INSTALLED, reason="this numba's compiler is left as it is")
+def test_the_python_wrapper_alone_is_left_unoptimised_and_the_kernel_still_computes():
+    import numba as nb
+    import numpy as np
+
+    @nb.njit(no_cfunc_wrapper=True)
+    def weighted(a, b, w):
+        total = 0.0
+        for i in range(a.size):
+            total += w * a[i] * b[i]
+        return total
+
+    a, b = np.arange(5.0), np.arange(5.0) + 1.0
+    assert weighted(a, b, 0.5) == 0.5 * float(np.dot(a, b))
+    (signature,) = weighted.signatures
+    library = weighted.overloads[signature].library
+    fndesc = weighted.overloads[signature].fndesc
+    text = library.get_llvm_str()
+    defines = [line for line in text.splitlines() if line.startswith("define")]
+    wrapper = [d for d in defines if fndesc.llvm_cpython_wrapper_name in d]
+    kernel = [d for d in defines if fndesc.llvm_func_name in d and d not in wrapper]
+    assert wrapper and kernel
+    attributes = {}  # attribute group number -> its text
+    for line in text.splitlines():
+        if line.startswith("attributes #"):
+            number, _, body = line.partition(" = ")
+            attributes[number.split()[1]] = body
+
+    def marks(define):
+        groups = [word for word in define.split() if word.startswith("#")]
+        return " ".join(attributes.get(g, "") for g in groups) + " " + define
+
+    assert "optnone" in marks(wrapper[0])
+    assert "optnone" not in marks(kernel[0])
