@@ -1067,9 +1067,10 @@ def _grid_half(solver: str) -> None:
     a grid without colliders, its transfers to the grid and back first (the other process comes to
     them late, and loads them), then the pressure solve. No static shape closes a face, so none of
     the clamp's distance functions compile here (the other process compiles them for the clamp and
-    the faces anyway: 4-5 s that both had paid). The push apart of particles that meet, the solids'
-    velocity and the extrapolation of the field come after the transfers (compile that the other
-    process reaches after them: the halves even out)."""
+    the faces anyway: 4-5 s that both had paid). The push apart of particles that meet and the
+    extrapolation of the field come after the transfers (compile that the other process reaches
+    after them: the halves even out). The solids' velocity is the other process's (with it here,
+    this half ended 0.4-1.3 s after the other's)."""
     level = _warm_up_level(polygons=False, closed=False)
     fluid = SOLVERS[solver](level.fluid.spacing, resolve_params(solver, level.fluid.preset, {}))
     lower, upper, raster_cell = _domain(level.world.size, fluid.kernel_radius)
@@ -1081,7 +1082,6 @@ def _grid_half(solver: str) -> None:
     fluid.to_particles(particles, DEFAULT_DT)
     if fluid.gap > 0.0:  # the push apart, which the other process comes to after the clamp
         fluid.spread(particles)
-    fluid.solids(DEFAULT_DT, fluid.no_bodies, fluid.no_bodies)
     fluid.extend(0, fluid.u, fluid.v)
     fluid.solve(DEFAULT_DT, fluid.no_bodies[:, :3], fluid.no_bodies, fluid.no_bodies, WATER_DENSITY)
 
