@@ -75,10 +75,13 @@ def test_bench_perf_writes_its_report(tmp_path):
     assert memory["bytes_per_particle"] > 0 and memory["first_steps_bytes_per_particle"] > 0
     table = (folder / "results.md").read_text()
     assert "µs / particle-step" in table and "Skips" in table
-    # the machine's speed, probed before and after, says how fast this run's minutes were
+    # the machine's speed, probed before, after each round of the dam break and at the end, says
+    # how fast this run's minutes were
     probes = data["machine"]["speed_probe_ns"]
-    assert len(probes) == 2 and all(0 < p < 1000 for p in probes)
-    assert f"{probes[0]:.2f} at the start" in table
+    assert len(probes) == 2 + 3 and all(0 < p < 1000 for p in probes)
+    assert data["machine"]["speed_probe_when"] == ["at the start", "after round 1", "after round 2",
+                                                   "after round 3", "at the end"]
+    assert f"{probes[0]:.2f} at the start" in table and f"{probes[2]:.2f} after round 2" in table
     # the settled pool was timed asleep, the stirred one awake, with the default solver and with flip
     for key, solver in (("sleeping", "clavet"), ("sleeping_flip", "flip")):
         sleeping = data["skips"][key]

@@ -398,13 +398,15 @@ def window_startup(level_path: str) -> dict:
     return {"measured": True, "display": where, "cold_seconds": cold["seconds"], "warm_seconds": warm["seconds"]}
 
 
-def scaling_rows(counts, flow: float, rounds: int, progress, solvers=TIMED_SOLVERS) -> list[dict]:
+def scaling_rows(counts, flow: float, rounds: int, progress, solvers=TIMED_SOLVERS, probes=None) -> list[dict]:
     """The dam break at every count with every solver, timed over its first ``flow`` collapse
     times (every frame from the first on) in ``rounds`` rounds over all of
     them (so a change in the machine's load falls on every row alike); each row is its median
     round, with every round's ms per frame beside it. An untimed frame of the smallest scene with
     each solver first loads whatever the warm-up did not (the bodies' kernels, the other solver),
-    which would otherwise be charged to the first row."""
+    which would otherwise be charged to the first row. With ``probes`` (a list), the machine's
+    speed is probed after each round and appended to it as ``(ns, "after round k")``: a host that
+    slowed down between the rounds shows there."""
     for solver in solvers:
         time_frames(dam_break(min(counts), solver=solver), 1, name="load")
     plan = [(solver, n) for solver in solvers for n in counts]
@@ -415,6 +417,8 @@ def scaling_rows(counts, flow: float, rounds: int, progress, solvers=TIMED_SOLVE
             runs[solver, n].append(r)
             progress.step(f"{solver}, {r['particles']} particles: {r['ms_per_frame']:.1f} ms/frame"
                           + (f" (round {k + 1} of {rounds})" if rounds > 1 else ""))
+        if probes is not None:
+            probes.append((speed_probe(), f"after round {k + 1}"))
     return [{"scene": "dam break, 3 bodies", "solver": solver, **median_round(runs[solver, n])}
             for solver, n in plan]
 
@@ -528,8 +532,8 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     levels = Path(__file__).resolve().parent.parent.parent / "levels"
     starts = [] if quick else [startup_round(levels, quick, progress)]
     warm_up()
-    probes = [speed_probe()]
-    scaling = scaling_rows(counts, flow, rounds, progress, solvers)
+    probes = [(speed_probe(), "at the start")]
+    scaling = scaling_rows(counts, flow, rounds, progress, solvers, probes)
     n = counts[min(1, len(counts) - 1)]
     skips = time_skips(n, flow, rounds, progress)
     skips["sleeping"] = sleeping_pool(pool or (2_000 if quick else 5_000), frames)
@@ -546,8 +550,9 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
             progress.step(f"memory at {m}, {solver}")
     starts.append(startup_round(levels, quick, progress))
     start, window = median_startups(starts)
-    probes.append(speed_probe())
-    data = {"machine": {**machine(), "speed_probe_ns": probes}, "quick": quick, "flow": flow, "scaling": scaling,
+    probes.append((speed_probe(), "at the end"))
+    data = {"machine": {**machine(), "speed_probe_ns": [p for p, _ in probes],
+                        "speed_probe_when": [w for _, w in probes]}, "quick": quick, "flow": flow, "scaling": scaling,
             "skips": skips, "memory": memory, "startup": start, "window_startup": window}
     write_json(os.path.join(folder, "results.json"), data)
     write_report(folder, data)
@@ -566,10 +571,13 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     return {"summary": summary, "exit": 0}
 
 
-def _probe_line(probes) -> str:
+def _probe_line(probes, when=None) -> str:
+    """The report's line of speed probes, each with when it was taken (``when``; a run written
+    before the probes between rounds has only the first and the last)."""
     if not probes:
         return "No speed probe was taken."
-    when = ["at the start", "at the end"] if len(probes) == 2 else [f"probe {k + 1}" for k in range(len(probes))]
+    if when is None or len(when) != len(probes):
+        when = ["at the start", "at the end"] if len(probes) == 2 else [f"probe {k + 1}" for k in range(len(probes))]
     return ("Speed probe (the neighbour passes' arithmetic on one thread, ns per candidate; the same code "
             "measures more on a slower machine or in a slower minute of a shared one): "
             + ", ".join(f"{p:.2f} {w}" for p, w in zip(probes, when)) + ".")
@@ -613,7 +621,7 @@ def write_report(folder: str, data: dict) -> None:
              "A frame is 1/60 s simulated (all substeps, coupling included); phases in ms per frame. A "
              "particle-step is one step of 1/120 s with all its substeps (emission, zones and sleep "
              "included), a particle-substep the same time shared by the substeps the step ran.", "",
-             _probe_line(data["machine"].get("speed_probe_ns")), "",
+             _probe_line(data["machine"].get("speed_probe_ns"), data["machine"].get("speed_probe_when")), "",
              "## Dam break with 3 floating bodies", "", markdown_table(rows, cols)]
     if scaling:
         flow = data.get("flow", FLOW_TIMES)
