@@ -889,7 +889,7 @@ def _dispatchers():
 
 
 COMPILING = ("compiling the simulation kernels (only the first time on this machine, "
-             "10-20 s for one solver on 2 cores)...")
+             "7-15 s for one solver on 2 cores)...")
 
 
 def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:

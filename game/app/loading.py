@@ -83,7 +83,7 @@ class LoadingView(arcade.View):
     def hint(self) -> str:
         """The line under it: why a first start takes longer."""
         if self.failed is None and self.preparation.compiling:
-            return "only on the first start on this machine: 10-20 s on 2 cores"
+            return "only on the first start on this machine: 7-15 s on 2 cores"
         return ""
 
     def on_update(self, delta_time: float) -> None:
