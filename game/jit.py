@@ -80,7 +80,9 @@ def _get_call_type(self, context, args, kws):
         self._impl_keys[sig.args] = impl
         return sig
     sig = numba_get_call_type(self, context, args, kws)
-    _typed_calls[key] = (sig, self._impl_keys[sig.args])
+    impl = getattr(self, "_impl_keys", {}).get(sig.args)
+    if impl is not None:  # (a numba that keeps its implementations elsewhere: nothing remembered)
+        _typed_calls[key] = (sig, impl)
     return sig
 
 
