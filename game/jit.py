@@ -10,7 +10,6 @@
   depends only on the function and the argument types: of flip's 11,400 such typings on a first
   start, 11,150 repeat one made before. The replacement remembers each answer (the signature and
   the implementation it names) and gives it again.
-
 - A kernel called from Python gets a wrapper that unboxes each of its arguments (an array takes
   a dozen lines of LLVM code), and LLVM optimises that wrapper as hard as the kernel: 0.3 s of a
   70-array kernel's 0.75 s compile. The wrapper is marked to be compiled without optimisation;
