@@ -85,19 +85,6 @@ def _get_call_type(self, context, args, kws):
     return sig
 
 
-def _install_calls() -> bool:
-    base = getattr(_functions, "BaseFunction", None)
-    if base is None or not callable(getattr(base, "get_call_type", None)):
-        return False
-    global numba_get_call_type
-    numba_get_call_type = base.get_call_type
-    base.get_call_type = _get_call_type
-    return True
-
-
-numba_get_call_type = None  # numba's own, once replaced (for the tests)
-
-
 def _create_cpython_wrapper(self, library, fndesc, env, call_helper, release_gil=False):
     """numba's ``create_cpython_wrapper``, its wrapper function marked ``optnone`` (and so
     ``noinline``, which LLVM requires with it) as the wrapper's module joins the library."""
@@ -118,19 +105,20 @@ def _create_cpython_wrapper(self, library, fndesc, env, call_helper, release_gil
         del library.add_ir_module
 
 
-def _install_wrappers() -> bool:
-    context = getattr(_cpu, "CPUContext", None)
-    if context is None or not callable(getattr(context, "create_cpython_wrapper", None)):
-        return False
-    global numba_create_cpython_wrapper
-    numba_create_cpython_wrapper = context.create_cpython_wrapper
-    context.create_cpython_wrapper = _create_cpython_wrapper
-    return True
-
-
-numba_create_cpython_wrapper = None  # numba's own, once replaced (for the tests)
+def _replace(owner, name: str, replacement):
+    """``replacement`` in place of the method ``name`` of numba's class ``owner``; returns numba's
+    own (None, and nothing replaced, where this numba has no such class or method)."""
+    own = getattr(owner, name, None) if owner is not None else None
+    if not callable(own):
+        return None
+    setattr(owner, name, replacement)
+    return own
 
 
 INSTALLED = _install()
-CALLS_INSTALLED = _functions is not None and _install_calls()
-WRAPPERS_INSTALLED = _cpu is not None and _install_wrappers()
+# numba's own methods, once replaced (for the tests and the replacements)
+numba_get_call_type = _replace(getattr(_functions, "BaseFunction", None), "get_call_type", _get_call_type)
+numba_create_cpython_wrapper = _replace(getattr(_cpu, "CPUContext", None), "create_cpython_wrapper",
+                                        _create_cpython_wrapper)
+CALLS_INSTALLED = numba_get_call_type is not None
+WRAPPERS_INSTALLED = numba_create_cpython_wrapper is not None
