@@ -144,6 +144,15 @@ def test_the_start_up_rounds_report_their_median_and_every_round():
     assert "cold numba cache: 10.1 s (median of 3 rounds: 11.0, 9.5, 10.1)" in text
     assert "cold 14.0 s (median of 3 rounds: 20.0, 13.0, 14.0)" in text
     assert "cold 12.0 s (median of 3 rounds: 12.0, 10.0, 13.0), warm 1.5 s" in text
+    assert "in the game's window" not in text  # no round measured the grid solver's level in it
+    # a full run's rounds also start the grid solver's level in the window
+    for k, cold in enumerate((11.5, 10.4, 10.9)):
+        rounds[k]["grid_window"] = {"level": "09-flood.json", **window, "cold_seconds": cold, "warm_seconds": 1.3}
+    start, shown_window = median_startups(rounds)
+    assert shown_window["grid_level"]["cold_seconds"] == 10.9
+    text = "\n".join(startup_lines(start, shown_window))
+    assert ("09-flood (the grid solver) in the game's window: cold 10.9 s (median of 3 rounds: 11.5, 10.4, 10.9), "
+            "warm 1.3 s") in text
     # a round whose window could not be started stands for them all
     rounds[1]["window"] = {"measured": False, "reason": "the window did not start: no GL"}
     assert median_startups(rounds)[1] == rounds[1]["window"]

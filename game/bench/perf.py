@@ -433,7 +433,7 @@ def median_round(runs: list[dict], key: str = "ms_per_frame") -> dict:
 def startup_round(levels, quick: bool, progress) -> dict:
     """One round of the start-up probes: the first level headless, in a full run the grid solver's
     level headless (its kernels are its own: a level names its solver), the first level in the
-    game's window."""
+    game's window, and in a full run the grid solver's level in the window too."""
     level = str(levels / STARTUP_LEVEL)
     out = {"startup": startup(level)}
     progress.step("start-up")
@@ -442,13 +442,17 @@ def startup_round(levels, quick: bool, progress) -> dict:
         progress.step("start-up of the grid solver's level")
     out["window"] = window_startup(level)
     progress.step("start-up in the game's window")
+    if not quick:
+        out["grid_window"] = {"level": GRID_STARTUP_LEVEL, **window_startup(str(levels / GRID_STARTUP_LEVEL))}
+        progress.step("start-up of the grid solver's level in the game's window")
     return out
 
 
 def median_startups(rounds: list[dict]) -> tuple[dict, dict]:
     """The start-up rounds' medians by their cold start, each with every round's cold and warm
     seconds (``rounds_cold_seconds``, ``rounds_warm_seconds``): the headless one (the grid solver's
-    level in it as ``grid_level``) and the window's (one not measured stands for them all)."""
+    level in it as ``grid_level``) and the window's (one not measured stands for them all; the grid
+    solver's level in it as ``grid_level`` when every round measured it)."""
     def median(runs):
         return {**median_round(runs, "cold_seconds"), "rounds_warm_seconds": [r["warm_seconds"] for r in runs]}
 
@@ -457,7 +461,13 @@ def median_startups(rounds: list[dict]) -> tuple[dict, dict]:
         start["grid_level"] = median([r["grid_level"] for r in rounds])
     windows = [r["window"] for r in rounds]
     missed = [w for w in windows if not w.get("measured")]
-    return start, (missed[0] if missed else median(windows))
+    if missed:
+        return start, missed[0]
+    window = median(windows)
+    grid_windows = [r.get("grid_window") for r in rounds]
+    if all(g is not None and g.get("measured") for g in grid_windows):
+        window["grid_level"] = median(grid_windows)
+    return start, window
 
 
 def time_skips(count: int, flow: float, rounds: int, progress) -> dict:
@@ -523,7 +533,7 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     # between them (each probe a minute of its own: the host's speed moves a start-up by half)
     start_rounds = 1 if quick else 3
     plan = (len(counts) * len(solvers) * rounds + 2 + len(memory_counts) * len(solvers)
-            + start_rounds * (2 if quick else 3))
+            + start_rounds * (2 if quick else 4))
     progress = Progress(plan, "perf")
     from pathlib import Path
 
@@ -557,7 +567,8 @@ def run(quick: bool = False, out: str = "bench-results", counts=None, frames=Non
     write_json(os.path.join(folder, "results.json"), data)
     write_report(folder, data)
     summary = {"cold_start_seconds": start["cold_seconds"], "warm_start_seconds": start["warm_seconds"],
-               "window_cold_start_seconds": window.get("cold_seconds")}
+               "window_cold_start_seconds": window.get("cold_seconds"),
+               "grid_window_cold_start_seconds": window.get("grid_level", {}).get("cold_seconds")}
     for solver in solvers:
         rows = [r for r in scaling if r["solver"] == solver]
         summary[solver] = {
@@ -603,6 +614,11 @@ def startup_lines(st: dict, window: dict | None) -> list[str]:
         lines.append(f"- the game's window (`splashbox play`, to the level's first step, on {window['display']}): "
                      f"cold {window['cold_seconds']:.1f} s{rounds(window, 'cold_seconds')}, warm "
                      f"{window['warm_seconds']:.1f} s")
+        grid = window.get("grid_level")
+        if grid:
+            lines.append(f"- {grid['level'].removesuffix('.json')} (the grid solver) in the game's window: cold "
+                         f"{grid['cold_seconds']:.1f} s{rounds(grid, 'cold_seconds')}, "
+                         f"warm {grid['warm_seconds']:.1f} s")
     elif window is not None:
         lines.append(f"- the game's window: not measured ({window['reason']})")
     return lines + [""]
