@@ -1,5 +1,7 @@
 """game.jit's replacement in numba's compiler gives what numba's own gave."""
 
+import math
+
 import pytest
 
 import game.jit as jit
@@ -96,3 +98,32 @@ def test_the_python_wrapper_alone_is_left_unoptimised_and_the_kernel_still_compu
 
     assert "optnone" in marks(wrapper[0])
     assert "optnone" not in marks(kernel[0])
+
+
+def _weighted_gap(a, b, w):  # (module level: the compiles below differ only in numba's ids)
+    total = 0.0
+    for i in range(a.size):
+        d = a[i] - b[i]
+        total += w * math.sqrt(d * d + 1.0) + min(a[i], b[i])
+    return total
+
+
+@pytest.mark.skipif(not jit.CALLS_INSTALLED, reason="this numba's compiler is left as it is")
+def test_a_kernel_typed_from_the_memo_compiles_to_the_same_code_as_with_numbas_typing(monkeypatch):
+    import re
+
+    import numba as nb
+    import numpy as np
+    from numba.core.types import functions
+
+    def llvm_code():
+        kernel = nb.njit(no_cfunc_wrapper=True)(_weighted_gap)
+        assert kernel(np.arange(4.0), np.ones(4), 0.5) == _weighted_gap(np.arange(4.0), np.ones(4), 0.5)
+        (signature,) = kernel.signatures
+        return re.sub(r"B2v\d+", "B2v", kernel.inspect_llvm(signature))  # each compile's own id
+
+    llvm_code()  # every typing of it remembered
+    from_memo = llvm_code()
+    assert "llvm.sqrt.f64" in from_memo  # (the kernel's own code, not only its wrapper)
+    monkeypatch.setattr(functions.BaseFunction, "get_call_type", jit.numba_get_call_type)
+    assert llvm_code() == from_memo
