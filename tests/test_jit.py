@@ -120,7 +120,7 @@ def test_a_kernel_typed_from_the_memo_compiles_to_the_same_code_as_with_numbas_t
         kernel = nb.njit(no_cfunc_wrapper=True)(_weighted_gap)
         assert kernel(np.arange(4.0), np.ones(4), 0.5) == _weighted_gap(np.arange(4.0), np.ones(4), 0.5)
         (signature,) = kernel.signatures
-        return re.sub(r"B2v\d+", "B2v", kernel.inspect_llvm(signature))  # each compile's own id
+        return re.sub(r"B\d+v\d+", "Bv", kernel.inspect_llvm(signature))  # each compile's own id
 
     llvm_code()  # every typing of it remembered
     from_memo = llvm_code()
