@@ -255,12 +255,13 @@ def test_the_cut_between_a_concave_polygons_pieces_is_no_surface() -> None:
     assert buried == 2 and free == 6  # bottom and top lie in the floor and ceiling; sides and notch are free
 
 
-def _sweep_one(sim, point):
-    """One particle at ``point``, standing still, through the sim's sweep: (position, previous)."""
-    position = np.array([point], dtype=np.float64)
+def _sweep_still(sim, points):
+    """Particles at ``points``, standing still, through the sim's sweep once: (position, previous)."""
+    position = np.array(points, dtype=np.float64).reshape(-1, 2)
     previous = position.copy()
+    n = len(position)
     t = sim.body_current
-    sim._sweep(position, previous, 1, t, t, np.full(1, -1, dtype=np.int32), np.zeros((1, 2)))
+    sim._sweep(position, previous, n, t, t, np.full(n, -1, dtype=np.int32), np.zeros((n, 2)))
     return position, previous
 
 
@@ -311,7 +312,7 @@ def test_a_particle_inside_a_concave_polygon_leaves_through_its_outline(point) -
     """Put inside the solid next to the cut, a particle is pushed out of the polygon, not across the
     cut into the next piece (and back)."""
     sim = _corner_sim()
-    position, previous = _sweep_one(sim, point)
+    position, previous = _sweep_still(sim, [point])
     assert _inside_solids(sim, position, sim.colliders.moving) == 0, position
     assert np.allclose(position, previous, rtol=0.0, atol=1e-12)  # a correction of position only: no speed
 
@@ -325,7 +326,7 @@ def test_a_particle_in_the_foot_of_a_box_on_the_floor_leaves_through_a_free_face
     from game.level import load_level
 
     sim = Simulation(load_level(stress.LEVELS / "04-crate.json"))
-    position, _ = _sweep_one(sim, point)
+    position, _ = _sweep_still(sim, [point])
     assert _inside_solids(sim, position, sim.colliders.moving[:0]) == 0, position
     x, y = position[0]
     assert (x < 1.5 or x > 1.6) and 0.0 < y < 0.36, position  # out of a side face, standing on the floor
@@ -365,11 +366,7 @@ def test_water_pressed_by_a_body_against_a_wall_ends_outside_both() -> None:
     sim = Simulation(level)
     rng = np.random.default_rng(5)
     points = rng.uniform((1.2, 0.0), (1.5, 0.3), (3000, 2))
-    position = points.copy()
-    previous = points.copy()
-    t = sim.body_current
-    n = len(position)
-    sim._sweep(position, previous, n, t, t, np.full(n, -1, dtype=np.int32), np.zeros((n, 2)))
+    position, _ = _sweep_still(sim, points)
     depth = 0.5 * sim.particle_radius
     assert _inside_solids(sim, points, sim.colliders.moving, depth) > 300  # many began inside the crate or the sill
     assert _inside_solids(sim, position, sim.colliders.moving, depth) == 0
