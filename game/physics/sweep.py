@@ -677,7 +677,7 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
         first_k = -1
         first_nx = 0.0
         first_ny = 0.0
-        wall_k = -1  # the last static shape that pushed the particle out, and its normal
+        walled = False  # whether a static shape pushed the particle out, and the last one's normal
         wall_nx = 0.0
         wall_ny = 0.0
         for _ in range(PUSH_PASSES):
@@ -703,7 +703,7 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
                 first_nx = nx
                 first_ny = ny
             if body[k] < 0:
-                wall_k = k
+                walled = True
                 wall_nx = nx
                 wall_ny = ny
             ex, ey, stopped_x, stopped_y = push_out(ex, ey, d, nx, ny, particle_radius, skin, fixed_x - previous[i, 0],
@@ -719,7 +719,7 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
             )
             if k < 0:
                 break
-            wall_k = k
+            walled = True
             wall_nx = nx
             wall_ny = ny
             ex, ey, stopped_x, stopped_y = push_out(ex, ey, d, nx, ny, particle_radius, skin, fixed_x - previous[i, 0],
@@ -728,7 +728,7 @@ def sweep_particles(start, stop, position, previous, particle_radius, skin, flui
         # face or corner against a wall or the floor, where no two normals face each other) slides
         # along that wall out of the body, if that leaves it clear of the static geometry: the way
         # out the body's own push would only find at the next substep, from inside the wall
-        if wall_k >= 0:
+        if walled:
             ex, ey = slide_along_wall(ex, ey, wall_nx, wall_ny, particle_radius, skin, kind, radius, a, b, vertices,
                                       vertex_start, vertex_count, outer, body, cell_start, cell_shapes, origin_x,
                                       origin_y, inv_cell, gnx, gny, moving, body_current)
