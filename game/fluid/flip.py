@@ -65,6 +65,10 @@ COARSEST = 16
 COARSE_SWEEPS = 10
 OVERCORRECTION = 1.8
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside
+# cells from the water the field's extension works to (water_band): a particle's move samples the
+# field a few cells from its own at most, and the extension's second ring differs from the whole
+# grid's only at the band's edge
+BAND_REACH = 6
 SPREAD_TO = 0.5  # spacings: a pair nearer than min_gap is pushed apart to this (spread_apart)
 
 
@@ -500,13 +504,63 @@ def _moved(body_previous, body_current, q, c, inv):
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def extrapolate(nx, ny, u, u_known, v, v_known, layers):
+def water_band(cell, band):
+    """The rows of each column of cells that the field's extension works on: ``band[0, i]`` to
+    ``band[1, i]`` within ``BAND_REACH`` cells (either way, and as many columns aside) of a cell
+    that holds a particle, ``band[2]``, ``band[3]`` within one cell more (where the known faces are
+    marked: the extension reads its neighbours' marks). An empty column's rows are 0 to 0.
+
+    Farther out no particle samples the field (a particle's move in a substep samples it a few
+    cells from its own at most), so the extension's work is the water's, not the world's: the
+    bench's dam break covers 23-30 % of its grid with the band (the field off it keeps what the
+    transfer left, zero, where the extension would have carried a wall's zero into it)."""
+    nx = cell.shape[0]
+    ny = cell.shape[1]
+    for i in range(nx):  # first and last row holding a particle, in rows 4 and 5
+        first = ny
+        last = -1
+        for j in range(ny):
+            if cell[i, j]:
+                if first == ny:
+                    first = j
+                last = j
+        band[4, i] = first
+        band[5, i] = last
+    for out in range(2):
+        reach = BAND_REACH + out
+        for i in range(nx):
+            first = ny
+            last = -1
+            for k in range(max(i - reach, 0), min(i + reach + 1, nx)):
+                first = min(first, band[4, k])
+                last = max(last, band[5, k])
+            if last < 0:
+                band[2 * out, i] = 0
+                band[2 * out + 1, i] = 0
+            else:
+                band[2 * out, i] = max(first - reach, 0)
+                band[2 * out + 1, i] = min(last + reach + 1, ny)
+
+
+@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
+def _face_rows(band, row, i, nx):
+    """The rows of u faces ``i`` (between cells i - 1 and i) in ``band[row]``, ``band[row + 1]``:
+    both columns' rows."""
+    a = max(i - 1, 0)
+    b = min(i, nx - 1)
+    return min(band[row, a], band[row, b]), max(band[row + 1, a], band[row + 1, b])
+
+
+@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
+def extrapolate(nx, ny, u, u_known, v, v_known, layers, band):
     """Give the open faces no particle or fluid cell defines (``*_known`` 0) the mean of their
-    known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face)."""
+    known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face),
+    on the rows of ``band[0]`` to ``band[1]`` (:func:`water_band`)."""
     for layer in range(layers):
         mark = 2 + layer
         for i in range(1, nx):
-            for j in range(ny):
+            lo, hi = _face_rows(band, 0, i, nx)
+            for j in range(lo, hi):
                 if u_known[i, j]:
                     continue
                 total = 0.0
@@ -527,7 +581,7 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers):
                     u[i, j] = total / count
                     u_known[i, j] = mark
         for i in range(nx):
-            for j in range(1, ny):
+            for j in range(max(band[0, i], 1), min(band[1, i] + 1, ny)):
                 if v_known[i, j]:
                     continue
                 total = 0.0
@@ -550,7 +604,8 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers):
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage):
+def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage,
+                band):
     """Which faces hold a value before extrapolation: closed ones, and open ones a particle
     reached (``stage`` 0, before the solve) or next to a water cell or an air cell that holds
     particles (1, after it: a free-surface cell less than half full, whose particles fly on with
@@ -564,7 +619,8 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
     friction at the scale of a cell. Taking the water's instead (free slip) left a shallow pool
     sloshing (the volume case's drift 0.014 -> 0.10, the dam break's front 0.033 -> 0.055)."""
     for i in range(nx + 1):
-        for j in range(ny):
+        lo, hi = _face_rows(band, 2, i, nx)
+        for j in range(lo, hi):
             if u_closed[i, j]:
                 u_known[i, j] = 0 if (stage == 2 and u_owner[i, j] < 0) else 1
             elif stage > 0:
@@ -573,7 +629,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
             else:
                 u_known[i, j] = 1 if uw[i, j] > 0.0 else 0
     for i in range(nx):
-        for j in range(ny + 1):
+        for j in range(band[2, i], min(band[3, i] + 1, ny + 1)):
             if v_closed[i, j]:
                 v_known[i, j] = 0 if (stage == 2 and v_owner[i, j] < 0) else 1
             elif stage > 0:
@@ -1429,6 +1485,7 @@ class FlipSolver:
         self.v_known = np.zeros((nx, ny + 1), np.int8)
         self.mass = np.zeros((nx, ny), np.float32)  # a few particles' weights: single precision holds them
         self.cell = np.zeros((nx, ny), np.int8)  # which cells hold a particle (the solve asks no more)
+        self.band = np.zeros((6, nx), np.int64)  # the rows the field's extension works on (water_band)
         self.fluid = np.zeros((nx, ny), np.int8)
         self.index = np.zeros((nx, ny), np.int32)
         self.cell_start = np.zeros(nx * ny + 1 if self.gap > 0.0 else 0, np.int32)
@@ -1574,8 +1631,8 @@ class FlipSolver:
         solve, 1 after it, 2 for the field's change), and the field ``u``, ``v`` carried from them
         two cells out into the rest (:func:`extrapolate`)."""
         known_faces(self.nx, self.ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed,
-                    self.v_owner, self.v_known, self.fluid, self.cell, self.solid, stage)
-        extrapolate(self.nx, self.ny, u, self.u_known, v, self.v_known, 2)
+                    self.v_owner, self.v_known, self.fluid, self.cell, self.solid, stage, self.band)
+        extrapolate(self.nx, self.ny, u, self.u_known, v, self.v_known, 2, self.band)
 
     def _fit(self) -> None:
         """Room in the solve's arrays for the cells that hold a particle (at least as many as the
@@ -1591,6 +1648,7 @@ class FlipSolver:
         start, and how full each cell is."""
         to_grid(particles.count, particles.previous, particles.velocity, self.origin[0], self.origin[1],
                 self.kernel_radius, self.nx, self.ny, self.u, self.uw, self.v, self.vw, self.mass, self.cell)
+        water_band(self.cell, self.band)
 
     def to_particles(self, particles, dt: float) -> None:
         """Step 5: each particle's new velocity from the field and its change (``u_old``, ``v_old``
