@@ -512,8 +512,9 @@ def water_band(cell, band):
 
     Farther out no particle samples the field (a particle's move in a substep samples it a few
     cells from its own at most), so the extension's work is the water's, not the world's: the
-    bench's dam break covers 23-30 % of its grid with the band (the field off it keeps what the
-    transfer left, zero, where the extension would have carried a wall's zero into it)."""
+    bench's dam break covers 23-30 % of its grid with the band. Off it the field keeps what it
+    holds (the transfer's zero, a body's velocity on its faces) where the extension would have
+    carried the walls' zero into it; the marks there are stale, and nothing reads them."""
     nx = cell.shape[0]
     ny = cell.shape[1]
     for i in range(nx):  # first and last row holding a particle, in rows 4 and 5
