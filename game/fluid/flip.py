@@ -467,17 +467,20 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current):
+def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current,
+                   band):
     """A closed face moves with what closes it: a static collider not at all, a body with its
-    velocity at the face's centre over this substep (its transforms before and after it)."""
+    velocity at the face's centre over this substep (its transforms before and after it). On the
+    faces the field's extension reads (``band[2]`` to ``band[3]``, :func:`water_band`)."""
     inv = 1.0 / dt
     for i in range(nx + 1):
-        for j in range(ny):
+        lo, hi = _face_rows(band, 2, i, nx)
+        for j in range(lo, hi):
             if u_closed[i, j]:
                 q = u_owner[i, j]
                 u[i, j] = 0.0 if q < 0 else body_u(j, oy, dx, inv, body_previous, body_current, q)
     for i in range(nx):
-        for j in range(ny + 1):
+        for j in range(band[2, i], min(band[3, i] + 1, ny + 1)):
             if v_closed[i, j]:
                 q = v_owner[i, j]
                 v[i, j] = 0.0 if q < 0 else body_v(i, ox, dx, inv, body_previous, body_current, q)
@@ -643,17 +646,19 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs,
-             airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
-    """The pressure system over the cells ``fluid`` marks 1 (FlipSolver.solve's docstring): the
-    cells' numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
-    the face a body leaves open, 1 where none covers it), diagonal and right-hand side and the body
-    entries. ``airy`` gets each cell's open faces to the air. Returns the cells, the entries, and
-    the cells' largest and summed excess of particles."""
+             airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current,
+             band):
+    """The pressure system over the cells ``fluid`` marks 1 (FlipSolver.solve's docstring), found in
+    the rows ``band[0]`` to ``band[1]`` of :func:`water_band` and numbered column by column as over
+    the whole grid: the cells' numbering, neighbours, the weights of the links right and up (``wr``,
+    ``wu``: the share of the face a body leaves open, 1 where none covers it), diagonal and
+    right-hand side and the body entries. ``airy`` gets each cell's open faces to the air. Returns
+    the cells, the entries, and the cells' largest and summed excess of particles."""
     inv = 1.0 / dt
     m = np.int64(0)  # (a literal 0 compiled _ground_sealed once more, for that type)
+    index[:, :] = -1
     for i in range(nx):
-        for j in range(ny):
-            index[i, j] = -1
+        for j in range(band[0, i], band[1, i]):
             if fluid[i, j] == 1:
                 index[i, j] = m
                 m += 1
@@ -663,7 +668,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
     no = np.int64(0)  # (literal arguments would compile _side once for each)
     yes = np.int64(1)
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             k = index[i, j]
             if k < 0:
                 continue
@@ -813,16 +818,18 @@ def solve_pressure(m, tolerance, max_iterations, ci, cj, left, right, down, up, 
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid):
-    """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 elsewhere."""
+def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid, band):
+    """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 elsewhere
+    (every cell that holds a particle lies in ``band[0]`` to ``band[1]``, :func:`water_band`)."""
+    fluid[:, :] = 0
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
     # a cell at the free surface whose fill puts the surface below its centre is air: its centre
     # lies above the water, and its pressure there is the air's (not beside a body: its fill
     # does not count the part of the cell the body takes)
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             if (fluid[i, j] == 1 and mass[i, j] < 0.5 * rest_mass * share[i, j]
                     and u_owner[i, j] < 0 and u_owner[i + 1, j] < 0 and v_owner[i, j] < 0 and v_owner[i, j + 1] < 0
                     and _beside_air(i, j, nx, ny, cell, solid)):
@@ -852,13 +859,14 @@ def open_tension(m, x, ci, cj, fluid):
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owner, mass, rest_mass, share, fluid,
                    index, x, entries, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
-                   body_sum, scale):
+                   body_sum, scale, band):
     """Subtract the last solve's pressure gradient (x, on the cells ``fluid`` marks 1) from the open
     faces next to water; give each body its impulse (``body_sum``) and move its closed faces with
-    the velocity that gives."""
+    the velocity that gives (those the field's extension reads: ``band``, :func:`water_band`)."""
     # the pressure where it pushes, from the last solve (its cells are the ones ``fluid`` marks 1)
     for i in range(1, nx):
-        for j in range(ny):
+        lo, hi = _face_rows(band, 0, i, nx)
+        for j in range(lo, hi):
             if u_closed[i, j]:
                 continue
             if fluid[i - 1, j] == 1 and fluid[i, j] == 1:
@@ -868,7 +876,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 u[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(1, ny):
+        for j in range(max(band[0, i], 1), min(band[1, i] + 1, ny)):
             if v_closed[i, j]:
                 continue
             if fluid[i, j - 1] == 1 and fluid[i, j] == 1:
@@ -878,7 +886,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 v[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             if fluid[i, j] == 2:  # an opened cell holds water for the faces' extrapolation
                 fluid[i, j] = 1
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
@@ -902,13 +910,14 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
         for c in range(3):
             body_sum[q, c] += entry_w[e, c] * value
     for i in range(nx + 1):
-        for j in range(ny):
+        lo, hi = _face_rows(band, 2, i, nx)
+        for j in range(lo, hi):
             q = u_owner[i, j]
             if u_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 u[i, j] += body_sum[q, 0] * body_inverse[q, 0] - oy_of(j, oy, dx, body_current, q) * body_sum[q, 2] * \
                     body_inverse[q, 2]
     for i in range(nx):
-        for j in range(ny + 1):
+        for j in range(band[2, i], min(band[3, i] + 1, ny + 1)):
             q = v_owner[i, j]
             if v_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 v[i, j] += body_sum[q, 1] * body_inverse[q, 1] + ox_of(i, ox, dx, body_current, q) * body_sum[q, 2] * \
@@ -1625,7 +1634,7 @@ class FlipSolver:
         """The closed faces' velocities: zero on a static collider's, a body's own motion over the
         substep on its faces (:func:`solid_velocity`)."""
         solid_velocity(self.nx, self.ny, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.u_closed,
-                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current)
+                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current, self.band)
 
     def extend(self, stage: int, u: np.ndarray, v: np.ndarray) -> None:
         """The faces the water's velocity is known on at ``stage`` (:func:`known_faces`: 0 before the
@@ -1720,7 +1729,7 @@ class FlipSolver:
         wr, wu = self.weights
         scale = density * dx * dx
         mark_water(nx, ny, self.u_owner, self.v_owner, self.cell, self.solid, self.mass, self.rest_mass, self.share,
-                   self.fluid)
+                   self.fluid, self.band)
         iterations = 0
         relative = 0.0
         solves = 0
@@ -1733,7 +1742,8 @@ class FlipSolver:
                 nx, ny, ox, oy, dx, dt, gx, gy, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
                 self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass, self.share,
                 self.correction, self.fluid, self.index, ci, cj, left, right, down, up, group, queue, diag, rhs, az,
-                entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
+                entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current,
+                self.band)
             if attempt == 0:  # the density figures count every water cell
                 water = m
                 worst = excess_worst
@@ -1748,7 +1758,7 @@ class FlipSolver:
                 break
         apply_pressure(nx, ny, ox, oy, dx, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
                        self.mass, self.rest_mass, self.share, self.fluid, self.index, x, entries, entry_cell,
-                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale)
+                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale, self.band)
         self.result[:] = (iterations, relative, worst, total / water if water > 0 else 0.0, solves)
 
     def pressure_field(self) -> np.ndarray:
