@@ -65,9 +65,9 @@ COARSEST = 16
 COARSE_SWEEPS = 10
 OVERCORRECTION = 1.8
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside
-# cells from the water the field's extension works to (water_band): a particle's move samples the
-# field a few cells from its own at most, and the extension's second ring differs from the whole
-# grid's only at the band's edge
+# cells from the water the grid's passes work to (water_band): a particle's move samples the field
+# a few cells from its own at most, and the extension's second ring differs from the whole grid's
+# only at the band's edge
 BAND_REACH = 6
 SPREAD_TO = 0.5  # spacings: a pair nearer than min_gap is pushed apart to this (spread_apart)
 
@@ -508,16 +508,18 @@ def _moved(body_previous, body_current, q, c, inv):
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def water_band(cell, band):
-    """The rows of each column of cells that the field's extension works on: ``band[0, i]`` to
-    ``band[1, i]`` within ``BAND_REACH`` cells (either way, and as many columns aside) of a cell
-    that holds a particle, ``band[2]``, ``band[3]`` within one cell more (where the known faces are
-    marked: the extension reads its neighbours' marks). An empty column's rows are 0 to 0.
+    """The rows of each column of cells that the grid's passes work on (the field's extension, the
+    water's marks, the system's assembly, the pressure's application, the solids' faces):
+    ``band[0, i]`` to ``band[1, i]`` within ``BAND_REACH`` cells (either way, and as many columns
+    aside) of a cell that holds a particle, ``band[2]``, ``band[3]`` within one cell more (where the
+    known faces are marked and the solids' faces set: the extension reads its neighbours). An empty
+    column's rows are 0 to 0.
 
     Farther out no particle samples the field (a particle's move in a substep samples it a few
-    cells from its own at most), so the extension's work is the water's, not the world's: the
-    bench's dam break covers 23-30 % of its grid with the band. Off it the field keeps what it
-    holds (the transfer's zero, a body's velocity on its faces) where the extension would have
-    carried the walls' zero into it; the marks there are stale, and nothing reads them."""
+    cells from its own at most) and no cell is water, so the work is the water's, not the world's:
+    the bench's dam break covers 23-30 % of its grid with the band. Off it the field keeps what it
+    holds (the transfer's zero) where the extension would have carried the walls' zero into it
+    and a body's faces its velocity; the marks there are stale, and nothing reads them."""
     nx = cell.shape[0]
     ny = cell.shape[1]
     for i in range(nx):  # first and last row holding a particle, in rows 4 and 5
@@ -1495,7 +1497,7 @@ class FlipSolver:
         self.v_known = np.zeros((nx, ny + 1), np.int8)
         self.mass = np.zeros((nx, ny), np.float32)  # a few particles' weights: single precision holds them
         self.cell = np.zeros((nx, ny), np.int8)  # which cells hold a particle (the solve asks no more)
-        self.band = np.zeros((6, nx), np.int64)  # the rows the field's extension works on (water_band)
+        self.band = np.zeros((6, nx), np.int64)  # the rows the grid's passes work on (water_band)
         self.fluid = np.zeros((nx, ny), np.int8)
         self.index = np.zeros((nx, ny), np.int32)
         self.cell_start = np.zeros(nx * ny + 1 if self.gap > 0.0 else 0, np.int32)
