@@ -65,10 +65,6 @@ COARSEST = 16
 COARSE_SWEEPS = 10
 OVERCORRECTION = 1.8
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside
-# cells from the water the grid's passes work to (water_band): a particle's move samples the field
-# a few cells from its own at most, and the extension's second ring differs from the whole grid's
-# only at the band's edge
-BAND_REACH = 6
 SPREAD_TO = 0.5  # spacings: a pair nearer than min_gap is pushed apart to this (spread_apart)
 
 
@@ -467,20 +463,17 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current,
-                   band):
+def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current):
     """A closed face moves with what closes it: a static collider not at all, a body with its
-    velocity at the face's centre over this substep (its transforms before and after it). On the
-    faces the field's extension reads (``band[2]`` to ``band[3]``, :func:`water_band`)."""
+    velocity at the face's centre over this substep (its transforms before and after it)."""
     inv = 1.0 / dt
     for i in range(nx + 1):
-        lo, hi = _face_rows(band, 2, i, nx)
-        for j in range(lo, hi):
+        for j in range(ny):
             if u_closed[i, j]:
                 q = u_owner[i, j]
                 u[i, j] = 0.0 if q < 0 else body_u(j, oy, dx, inv, body_previous, body_current, q)
     for i in range(nx):
-        for j in range(band[2, i], min(band[3, i] + 1, ny + 1)):
+        for j in range(ny + 1):
             if v_closed[i, j]:
                 q = v_owner[i, j]
                 v[i, j] = 0.0 if q < 0 else body_v(i, ox, dx, inv, body_previous, body_current, q)
@@ -507,66 +500,13 @@ def _moved(body_previous, body_current, q, c, inv):
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def water_band(cell, band):
-    """The rows of each column of cells that the grid's passes work on (the field's extension, the
-    water's marks, the system's assembly, the pressure's application, the solids' faces):
-    ``band[0, i]`` to ``band[1, i]`` within ``BAND_REACH`` cells (either way, and as many columns
-    aside) of a cell that holds a particle, ``band[2]``, ``band[3]`` within one cell more (where the
-    known faces are marked and the solids' faces set: the extension reads its neighbours). An empty
-    column's rows are 0 to 0.
-
-    Farther out no particle samples the field (a particle's move in a substep samples it a few
-    cells from its own at most) and no cell is water, so the work is the water's, not the world's:
-    the bench's dam break covers 23-30 % of its grid with the band. Off it the field keeps what it
-    holds (the transfer's zero) where the extension would have carried the walls' zero into it
-    and a body's faces its velocity; the marks there are stale, and nothing reads them."""
-    nx = cell.shape[0]
-    ny = cell.shape[1]
-    for i in range(nx):  # first and last row holding a particle, in rows 4 and 5
-        first = ny
-        last = -1
-        for j in range(ny):
-            if cell[i, j]:
-                if first == ny:
-                    first = j
-                last = j
-        band[4, i] = first
-        band[5, i] = last
-    for out in range(2):
-        reach = BAND_REACH + out
-        for i in range(nx):
-            first = ny
-            last = -1
-            for k in range(max(i - reach, 0), min(i + reach + 1, nx)):
-                first = min(first, band[4, k])
-                last = max(last, band[5, k])
-            if last < 0:
-                band[2 * out, i] = 0
-                band[2 * out + 1, i] = 0
-            else:
-                band[2 * out, i] = max(first - reach, 0)
-                band[2 * out + 1, i] = min(last + reach + 1, ny)
-
-
-@nb.njit(cache=True, no_cfunc_wrapper=True, inline="always")
-def _face_rows(band, row, i, nx):
-    """The rows of u faces ``i`` (between cells i - 1 and i) in ``band[row]``, ``band[row + 1]``:
-    both columns' rows."""
-    a = max(i - 1, 0)
-    b = min(i, nx - 1)
-    return min(band[row, a], band[row, b]), max(band[row + 1, a], band[row + 1, b])
-
-
-@nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def extrapolate(nx, ny, u, u_known, v, v_known, layers, band):
+def extrapolate(nx, ny, u, u_known, v, v_known, layers):
     """Give the open faces no particle or fluid cell defines (``*_known`` 0) the mean of their
-    known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face),
-    on the rows of ``band[0]`` to ``band[1]`` (:func:`water_band`)."""
+    known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face)."""
     for layer in range(layers):
         mark = 2 + layer
         for i in range(1, nx):
-            lo, hi = _face_rows(band, 0, i, nx)
-            for j in range(lo, hi):
+            for j in range(ny):
                 if u_known[i, j]:
                     continue
                 total = 0.0
@@ -587,7 +527,7 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers, band):
                     u[i, j] = total / count
                     u_known[i, j] = mark
         for i in range(nx):
-            for j in range(max(band[0, i], 1), min(band[1, i] + 1, ny)):
+            for j in range(1, ny):
                 if v_known[i, j]:
                     continue
                 total = 0.0
@@ -610,8 +550,7 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers, band):
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage,
-                band):
+def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage):
     """Which faces hold a value before extrapolation: closed ones, and open ones a particle
     reached (``stage`` 0, before the solve) or next to a water cell or an air cell that holds
     particles (1, after it: a free-surface cell less than half full, whose particles fly on with
@@ -625,8 +564,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
     friction at the scale of a cell. Taking the water's instead (free slip) left a shallow pool
     sloshing (the volume case's drift 0.014 -> 0.10, the dam break's front 0.033 -> 0.055)."""
     for i in range(nx + 1):
-        lo, hi = _face_rows(band, 2, i, nx)
-        for j in range(lo, hi):
+        for j in range(ny):
             if u_closed[i, j]:
                 u_known[i, j] = 0 if (stage == 2 and u_owner[i, j] < 0) else 1
             elif stage > 0:
@@ -635,7 +573,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
             else:
                 u_known[i, j] = 1 if uw[i, j] > 0.0 else 0
     for i in range(nx):
-        for j in range(band[2, i], min(band[3, i] + 1, ny + 1)):
+        for j in range(ny + 1):
             if v_closed[i, j]:
                 v_known[i, j] = 0 if (stage == 2 and v_owner[i, j] < 0) else 1
             elif stage > 0:
@@ -648,19 +586,17 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs,
-             airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current,
-             band):
-    """The pressure system over the cells ``fluid`` marks 1 (FlipSolver.solve's docstring), found in
-    the rows ``band[0]`` to ``band[1]`` of :func:`water_band` and numbered column by column as over
-    the whole grid: the cells' numbering, neighbours, the weights of the links right and up (``wr``,
-    ``wu``: the share of the face a body leaves open, 1 where none covers it), diagonal and
-    right-hand side and the body entries. ``airy`` gets each cell's open faces to the air. Returns
-    the cells, the entries, and the cells' largest and summed excess of particles."""
+             airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
+    """The pressure system over the cells ``fluid`` marks 1 (FlipSolver.solve's docstring): the
+    cells' numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
+    the face a body leaves open, 1 where none covers it), diagonal and right-hand side and the body
+    entries. ``airy`` gets each cell's open faces to the air. Returns the cells, the entries, and
+    the cells' largest and summed excess of particles."""
     inv = 1.0 / dt
     m = np.int64(0)  # (a literal 0 compiled _ground_sealed once more, for that type)
-    index[:, :] = -1
     for i in range(nx):
-        for j in range(band[0, i], band[1, i]):
+        for j in range(ny):
+            index[i, j] = -1
             if fluid[i, j] == 1:
                 index[i, j] = m
                 m += 1
@@ -670,7 +606,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
     no = np.int64(0)  # (literal arguments would compile _side once for each)
     yes = np.int64(1)
     for i in range(nx):
-        for j in range(band[0, i], band[1, i]):
+        for j in range(ny):
             k = index[i, j]
             if k < 0:
                 continue
@@ -820,18 +756,16 @@ def solve_pressure(m, tolerance, max_iterations, ci, cj, left, right, down, up, 
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid, band):
-    """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 elsewhere
-    (every cell that holds a particle lies in ``band[0]`` to ``band[1]``, :func:`water_band`)."""
-    fluid[:, :] = 0
+def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid):
+    """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 elsewhere."""
     for i in range(nx):
-        for j in range(band[0, i], band[1, i]):
+        for j in range(ny):
             fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
     # a cell at the free surface whose fill puts the surface below its centre is air: its centre
     # lies above the water, and its pressure there is the air's (not beside a body: its fill
     # does not count the part of the cell the body takes)
     for i in range(nx):
-        for j in range(band[0, i], band[1, i]):
+        for j in range(ny):
             if (fluid[i, j] == 1 and mass[i, j] < 0.5 * rest_mass * share[i, j]
                     and u_owner[i, j] < 0 and u_owner[i + 1, j] < 0 and v_owner[i, j] < 0 and v_owner[i, j + 1] < 0
                     and _beside_air(i, j, nx, ny, cell, solid)):
@@ -861,14 +795,13 @@ def open_tension(m, x, ci, cj, fluid):
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owner, mass, rest_mass, share, fluid,
                    index, x, entries, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
-                   body_sum, scale, band):
+                   body_sum, scale):
     """Subtract the last solve's pressure gradient (x, on the cells ``fluid`` marks 1) from the open
     faces next to water; give each body its impulse (``body_sum``) and move its closed faces with
-    the velocity that gives (those the field's extension reads: ``band``, :func:`water_band`)."""
+    the velocity that gives."""
     # the pressure where it pushes, from the last solve (its cells are the ones ``fluid`` marks 1)
     for i in range(1, nx):
-        lo, hi = _face_rows(band, 0, i, nx)
-        for j in range(lo, hi):
+        for j in range(ny):
             if u_closed[i, j]:
                 continue
             if fluid[i - 1, j] == 1 and fluid[i, j] == 1:
@@ -878,7 +811,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 u[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(max(band[0, i], 1), min(band[1, i] + 1, ny)):
+        for j in range(1, ny):
             if v_closed[i, j]:
                 continue
             if fluid[i, j - 1] == 1 and fluid[i, j] == 1:
@@ -888,7 +821,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 v[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(band[0, i], band[1, i]):
+        for j in range(ny):
             if fluid[i, j] == 2:  # an opened cell holds water for the faces' extrapolation
                 fluid[i, j] = 1
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
@@ -912,14 +845,13 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
         for c in range(3):
             body_sum[q, c] += entry_w[e, c] * value
     for i in range(nx + 1):
-        lo, hi = _face_rows(band, 2, i, nx)
-        for j in range(lo, hi):
+        for j in range(ny):
             q = u_owner[i, j]
             if u_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 u[i, j] += body_sum[q, 0] * body_inverse[q, 0] - oy_of(j, oy, dx, body_current, q) * body_sum[q, 2] * \
                     body_inverse[q, 2]
     for i in range(nx):
-        for j in range(band[2, i], min(band[3, i] + 1, ny + 1)):
+        for j in range(ny + 1):
             q = v_owner[i, j]
             if v_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 v[i, j] += body_sum[q, 1] * body_inverse[q, 1] + ox_of(i, ox, dx, body_current, q) * body_sum[q, 2] * \
@@ -1497,7 +1429,6 @@ class FlipSolver:
         self.v_known = np.zeros((nx, ny + 1), np.int8)
         self.mass = np.zeros((nx, ny), np.float32)  # a few particles' weights: single precision holds them
         self.cell = np.zeros((nx, ny), np.int8)  # which cells hold a particle (the solve asks no more)
-        self.band = np.zeros((6, nx), np.int64)  # the rows the grid's passes work on (water_band)
         self.fluid = np.zeros((nx, ny), np.int8)
         self.index = np.zeros((nx, ny), np.int32)
         self.cell_start = np.zeros(nx * ny + 1 if self.gap > 0.0 else 0, np.int32)
@@ -1636,15 +1567,15 @@ class FlipSolver:
         """The closed faces' velocities: zero on a static collider's, a body's own motion over the
         substep on its faces (:func:`solid_velocity`)."""
         solid_velocity(self.nx, self.ny, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.u_closed,
-                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current, self.band)
+                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current)
 
     def extend(self, stage: int, u: np.ndarray, v: np.ndarray) -> None:
         """The faces the water's velocity is known on at ``stage`` (:func:`known_faces`: 0 before the
         solve, 1 after it, 2 for the field's change), and the field ``u``, ``v`` carried from them
         two cells out into the rest (:func:`extrapolate`)."""
         known_faces(self.nx, self.ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed,
-                    self.v_owner, self.v_known, self.fluid, self.cell, self.solid, stage, self.band)
-        extrapolate(self.nx, self.ny, u, self.u_known, v, self.v_known, 2, self.band)
+                    self.v_owner, self.v_known, self.fluid, self.cell, self.solid, stage)
+        extrapolate(self.nx, self.ny, u, self.u_known, v, self.v_known, 2)
 
     def _fit(self) -> None:
         """Room in the solve's arrays for the cells that hold a particle (at least as many as the
@@ -1660,7 +1591,6 @@ class FlipSolver:
         start, and how full each cell is."""
         to_grid(particles.count, particles.previous, particles.velocity, self.origin[0], self.origin[1],
                 self.kernel_radius, self.nx, self.ny, self.u, self.uw, self.v, self.vw, self.mass, self.cell)
-        water_band(self.cell, self.band)
 
     def to_particles(self, particles, dt: float) -> None:
         """Step 5: each particle's new velocity from the field and its change (``u_old``, ``v_old``
@@ -1731,7 +1661,7 @@ class FlipSolver:
         wr, wu = self.weights
         scale = density * dx * dx
         mark_water(nx, ny, self.u_owner, self.v_owner, self.cell, self.solid, self.mass, self.rest_mass, self.share,
-                   self.fluid, self.band)
+                   self.fluid)
         iterations = 0
         relative = 0.0
         solves = 0
@@ -1744,8 +1674,7 @@ class FlipSolver:
                 nx, ny, ox, oy, dx, dt, gx, gy, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
                 self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass, self.share,
                 self.correction, self.fluid, self.index, ci, cj, left, right, down, up, group, queue, diag, rhs, az,
-                entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current,
-                self.band)
+                entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
             if attempt == 0:  # the density figures count every water cell
                 water = m
                 worst = excess_worst
@@ -1760,7 +1689,7 @@ class FlipSolver:
                 break
         apply_pressure(nx, ny, ox, oy, dx, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
                        self.mass, self.rest_mass, self.share, self.fluid, self.index, x, entries, entry_cell,
-                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale, self.band)
+                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale)
         self.result[:] = (iterations, relative, worst, total / water if water > 0 else 0.0, solves)
 
     def pressure_field(self) -> np.ndarray:
