@@ -49,18 +49,6 @@ def _values(self) -> dict:
     return out
 
 
-def _install() -> bool:
-    config = getattr(_targetconfig, "TargetConfig", None)
-    if config is None or not hasattr(config, "values") or "_values" not in getattr(config, "__slots__", ()):
-        return False
-    global numba_values
-    numba_values = config.values
-    config.values = _values
-    return True
-
-
-numba_values = None  # numba's own, once replaced (for the tests)
-
 # (function type, typing context, argument types, keyword types) -> (signature, implementation key)
 _typed_calls: dict = {}
 
@@ -115,10 +103,13 @@ def _replace(owner, name: str, replacement):
     return own
 
 
-INSTALLED = _install()
-# numba's own methods, once replaced (for the tests and the replacements)
+# numba's own methods, once replaced (for the tests and the replacements); the options' values only
+# where they are kept as _values reads them
+_config = getattr(_targetconfig, "TargetConfig", None)
+numba_values = _replace(_config, "values", _values) if "_values" in getattr(_config, "__slots__", ()) else None
 numba_get_call_type = _replace(getattr(_functions, "BaseFunction", None), "get_call_type", _get_call_type)
 numba_create_cpython_wrapper = _replace(getattr(_cpu, "CPUContext", None), "create_cpython_wrapper",
                                         _create_cpython_wrapper)
+INSTALLED = numba_values is not None
 CALLS_INSTALLED = numba_get_call_type is not None
 WRAPPERS_INSTALLED = numba_create_cpython_wrapper is not None
