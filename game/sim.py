@@ -888,8 +888,8 @@ def _dispatchers():
     return seen
 
 
-COMPILING = ("compiling the simulation kernels (only the first time on this machine, "
-             "7-15 s for one solver on 2 cores)...")
+FIRST_COMPILE = "7-15 s for one solver on 2 cores"  # what the first start's compile takes (docs/performance.md)
+COMPILING = f"compiling the simulation kernels (only the first time on this machine, {FIRST_COMPILE})..."
 
 
 def warm_up(solvers=None, notice=None, *, elsewhere: bool = False) -> int:

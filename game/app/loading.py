@@ -16,6 +16,7 @@ import arcade
 from game.app.hud import DIM, FONT, RECORD, TEXT
 from game.app.preparation import Preparation
 from game.render.scene import BACKGROUND
+from game.sim import FIRST_COMPILE
 
 BAR_PX = (360, 6)  # the moving bar under the text: the window is alive while it waits
 # How often the wait is drawn: 8 times a second on a graphics card. A software renderer (Mesa's
@@ -83,7 +84,7 @@ class LoadingView(arcade.View):
     def hint(self) -> str:
         """The line under it: why a first start takes longer."""
         if self.failed is None and self.preparation.compiling:
-            return "only on the first start on this machine: 7-15 s on 2 cores"
+            return f"only on the first start on this machine: {FIRST_COMPILE}"
         return ""
 
     def on_update(self, delta_time: float) -> None:
