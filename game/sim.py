@@ -1064,13 +1064,14 @@ def _block_positions(emitter, spacing: float) -> np.ndarray:
 
 def _grid_half(solver: str) -> None:
     """A grid solver's half of the first compile (:func:`_compile`'s ``sweep``): a block of water on
-    a grid without colliders, its transfers to the grid and back first (the other process comes to
-    them late, and loads them), then the pressure solve. No static shape closes a face, so none of
-    the clamp's distance functions compile here (the other process compiles them for the clamp and
-    the faces anyway: 4-5 s that both had paid). The push apart of particles that meet and the
-    extrapolation of the field come after the transfers (compile that the other process reaches
-    after them: the halves even out). The solids' velocity is the other process's (with it here,
-    this half ended 0.4-1.3 s after the other's)."""
+    a grid without colliders, its transfer to the grid first (the other process comes to it late,
+    and loads it), then the pressure solve. No static shape closes a face, so none of the clamp's
+    distance functions compile here (the other process compiles them for the clamp and the faces
+    anyway: 4-5 s that both had paid). The push apart of particles that meet and the extrapolation
+    of the field come after the transfer (compile that the other process reaches after them: the
+    halves even out). The solids' velocity is the other process's (with it here, this half ended
+    0.4-1.3 s after the other's), and so is the transfer back to the particles (with it here, once
+    the grid's passes worked on the water's band, this half ended up to 1.3 s after the other's)."""
     level = _warm_up_level(polygons=False, closed=False)
     fluid = SOLVERS[solver](level.fluid.spacing, resolve_params(solver, level.fluid.preset, {}))
     lower, upper, raster_cell = _domain(level.world.size, fluid.kernel_radius)
@@ -1079,7 +1080,7 @@ def _grid_half(solver: str) -> None:
     particles = Particles(len(positions), ("pressure", "calm"))
     particles.add(positions, np.zeros_like(positions))
     fluid.to_grid(particles)
-    fluid.to_particles(particles, DEFAULT_DT)
+    fluid.rows(particles.capacity)  # (the room the push apart bins the particles in, which to_particles makes)
     if fluid.gap > 0.0:  # the push apart, which the other process comes to after the clamp
         fluid.spread(particles)
     fluid.extend(0, fluid.u, fluid.v)

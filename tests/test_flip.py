@@ -349,3 +349,28 @@ def test_particles_squeezed_between_boxes_and_walls_part_again():
     q = np.round(sim.particles.position[:sim.particles.count] / 1e-4).astype(np.int64)
     _, counts = np.unique(q[:, 0] * 10_000_000 + q[:, 1], return_counts=True)
     assert counts.max() <= 2 and int(counts[counts > 1].sum()) <= 0.001 * sim.particles.count, np.sort(counts)[-5:]
+
+
+def test_the_field_extended_near_the_water_only_moves_the_water_as_over_the_whole_grid(monkeypatch):
+    """The grid's passes work on the rows near the water (flip.water_band), not the whole grid: a
+    dam break with its boxes ends in the same state as with the passes over every row, and the
+    band covers well under the grid."""
+    level = parse_level(dam_break(3000, solver="flip"), "flip dam break")
+    banded, whole = Simulation(level), Simulation(level)
+    band_of = flip.water_band
+
+    def every_row(band, nx, ny, window):  # the band of a grid with a particle in every cell: all of it
+        band[10, :nx] = 0
+        band[11, :nx] = ny
+        band_of(band, nx, ny, window)
+
+    covered = 0.0
+    for _ in range(90):
+        banded.step()
+        f = banded.fluid
+        covered = max(covered, float((f.band[1] - f.band[0]).sum()) / (f.nx * f.ny))
+        with monkeypatch.context() as m:
+            m.setattr(flip, "water_band", every_row)
+            whole.step()
+    assert banded.state_hash() == whole.state_hash()
+    assert 0.0 < covered < 0.6

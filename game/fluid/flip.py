@@ -65,6 +65,10 @@ COARSEST = 16
 COARSE_SWEEPS = 10
 OVERCORRECTION = 1.8
 INSIDE = 1e-9  # m: a cell's centre this close to a collider's surface or inside it is inside
+# cells from the water the grid's passes work to (water_band): a particle's move samples the field
+# a few cells from its own at most, and the extension's second ring differs from the whole grid's
+# only at the band's edge
+BAND_REACH = 6
 SPREAD_TO = 0.5  # spacings: a pair nearer than min_gap is pushed apart to this (spread_apart)
 
 
@@ -425,10 +429,14 @@ def _splat(field, weight, fx, fy, value):
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell):
+def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell, first, end):
     """Each particle's velocity onto the faces (bilinear weights; ``u``, ``v`` end as the weighted
     means), its weight onto the cells' centres (``mass``: particles per cell) and its cell
-    (``cell[i, j]`` is 1 where a particle lies in it)."""
+    (``cell[i, j]`` is 1 where a particle lies in it); ``first[i]`` and ``end[i]`` the first row of
+    column ``i`` that holds a particle and the one after its last (``ny`` and 0: none)."""
+    for i in range(nx):
+        first[i] = ny
+        end[i] = 0
     u[:, :] = 0.0
     uw[:, :] = 0.0
     v[:, :] = 0.0
@@ -452,6 +460,10 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
         cj = int(math.floor(y))
         if 0 <= ci < nx and 0 <= cj < ny:
             cell[ci, cj] = 1
+            if cj < first[ci]:
+                first[ci] = cj
+            if cj >= end[ci]:
+                end[ci] = cj + 1
     for i in range(nx + 1):
         for j in range(ny):
             if uw[i, j] > 0.0:
@@ -463,17 +475,19 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell)
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current):
+def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current,
+                   band):
     """A closed face moves with what closes it: a static collider not at all, a body with its
-    velocity at the face's centre over this substep (its transforms before and after it)."""
+    velocity at the face's centre over this substep (its transforms before and after it). On the
+    faces the field's extension reads (``band``'s rows 6-9, :func:`water_band`)."""
     inv = 1.0 / dt
     for i in range(nx + 1):
-        for j in range(ny):
+        for j in range(band[8, i], band[9, i]):
             if u_closed[i, j]:
                 q = u_owner[i, j]
                 u[i, j] = 0.0 if q < 0 else body_u(j, oy, dx, inv, body_previous, body_current, q)
     for i in range(nx):
-        for j in range(ny + 1):
+        for j in range(band[6, i], band[7, i]):
             if v_closed[i, j]:
                 q = v_owner[i, j]
                 v[i, j] = 0.0 if q < 0 else body_v(i, ox, dx, inv, body_previous, body_current, q)
@@ -500,13 +514,14 @@ def _moved(body_previous, body_current, q, c, inv):
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def extrapolate(nx, ny, u, u_known, v, v_known, layers):
+def extrapolate(nx, ny, u, u_known, v, v_known, layers, band):
     """Give the open faces no particle or fluid cell defines (``*_known`` 0) the mean of their
-    known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face)."""
+    known neighbours, ``layers`` rings out (the known flags are updated: 2 for a filled face),
+    on the faces of ``band``'s rows 2-5 (:func:`water_band`)."""
     for layer in range(layers):
         mark = 2 + layer
         for i in range(1, nx):
-            for j in range(ny):
+            for j in range(band[4, i], band[5, i]):
                 if u_known[i, j]:
                     continue
                 total = 0.0
@@ -527,7 +542,7 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers):
                     u[i, j] = total / count
                     u_known[i, j] = mark
         for i in range(nx):
-            for j in range(1, ny):
+            for j in range(band[2, i], band[3, i]):
                 if v_known[i, j]:
                     continue
                 total = 0.0
@@ -550,7 +565,8 @@ def extrapolate(nx, ny, u, u_known, v, v_known, layers):
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage):
+def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v_known, fluid, cell, solid, stage,
+                band):
     """Which faces hold a value before extrapolation: closed ones, and open ones a particle
     reached (``stage`` 0, before the solve) or next to a water cell or an air cell that holds
     particles (1, after it: a free-surface cell less than half full, whose particles fly on with
@@ -564,7 +580,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
     friction at the scale of a cell. Taking the water's instead (free slip) left a shallow pool
     sloshing (the volume case's drift 0.014 -> 0.10, the dam break's front 0.033 -> 0.055)."""
     for i in range(nx + 1):
-        for j in range(ny):
+        for j in range(band[8, i], band[9, i]):
             if u_closed[i, j]:
                 u_known[i, j] = 0 if (stage == 2 and u_owner[i, j] < 0) else 1
             elif stage > 0:
@@ -573,7 +589,7 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
             else:
                 u_known[i, j] = 1 if uw[i, j] > 0.0 else 0
     for i in range(nx):
-        for j in range(ny + 1):
+        for j in range(band[6, i], band[7, i]):
             if v_closed[i, j]:
                 v_known[i, j] = 0 if (stage == 2 and v_owner[i, j] < 0) else 1
             elif stage > 0:
@@ -586,17 +602,19 @@ def known_faces(nx, ny, uw, u_closed, u_owner, u_known, vw, v_closed, v_owner, v
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, v_owner, cover, box, solid, cell, mass,
              rest_mass, share, correction, fluid, index, ci, cj, left, right, down, up, group, queue, diag, rhs,
-             airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current):
-    """The pressure system over the cells ``fluid`` marks 1 (FlipSolver.solve's docstring): the
-    cells' numbering, neighbours, the weights of the links right and up (``wr``, ``wu``: the share of
-    the face a body leaves open, 1 where none covers it), diagonal and right-hand side and the body
-    entries. ``airy`` gets each cell's open faces to the air. Returns the cells, the entries, and
-    the cells' largest and summed excess of particles."""
+             airy, entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current,
+             band):
+    """The pressure system over the cells ``fluid`` marks 1 (FlipSolver.solve's docstring), found in
+    the rows ``band[0]`` to ``band[1]`` of :func:`water_band` and numbered column by column as over
+    the whole grid: the cells' numbering (in ``index``, which the caller set to -1 everywhere),
+    neighbours, the weights of the links right and up (``wr``, ``wu``: the share of the face a body
+    leaves open, 1 where none covers it), diagonal and right-hand side and the body entries.
+    ``airy`` gets each cell's open faces to the air. Returns the cells, the entries, and the cells'
+    largest and summed excess of particles."""
     inv = 1.0 / dt
     m = np.int64(0)  # (a literal 0 compiled _ground_sealed once more, for that type)
     for i in range(nx):
-        for j in range(ny):
-            index[i, j] = -1
+        for j in range(band[0, i], band[1, i]):
             if fluid[i, j] == 1:
                 index[i, j] = m
                 m += 1
@@ -606,7 +624,7 @@ def assemble(nx, ny, ox, oy, dx, dt, gx, gy, u, u_closed, u_owner, v, v_closed, 
     no = np.int64(0)  # (literal arguments would compile _side once for each)
     yes = np.int64(1)
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             k = index[i, j]
             if k < 0:
                 continue
@@ -756,16 +774,18 @@ def solve_pressure(m, tolerance, max_iterations, ci, cj, left, right, down, up, 
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid):
-    """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 elsewhere."""
+def mark_water(nx, ny, u_owner, v_owner, cell, solid, mass, rest_mass, share, fluid, band):
+    """``fluid`` 1 on the cells the pressure solve takes as water (FlipSolver.solve), 0 on the others
+    in ``band[0]`` to ``band[1]`` (every cell that holds a particle lies there, :func:`water_band`;
+    the caller clears the rest)."""
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             fluid[i, j] = 1 if (cell[i, j] > 0 and not solid[i, j]) else 0
     # a cell at the free surface whose fill puts the surface below its centre is air: its centre
     # lies above the water, and its pressure there is the air's (not beside a body: its fill
     # does not count the part of the cell the body takes)
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             if (fluid[i, j] == 1 and mass[i, j] < 0.5 * rest_mass * share[i, j]
                     and u_owner[i, j] < 0 and u_owner[i + 1, j] < 0 and v_owner[i, j] < 0 and v_owner[i, j + 1] < 0
                     and _beside_air(i, j, nx, ny, cell, solid)):
@@ -795,13 +815,13 @@ def open_tension(m, x, ci, cj, fluid):
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owner, mass, rest_mass, share, fluid,
                    index, x, entries, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
-                   body_sum, scale):
+                   body_sum, scale, band):
     """Subtract the last solve's pressure gradient (x, on the cells ``fluid`` marks 1) from the open
     faces next to water; give each body its impulse (``body_sum``) and move its closed faces with
-    the velocity that gives."""
+    the velocity that gives (those the field's extension reads: ``band``, :func:`water_band`)."""
     # the pressure where it pushes, from the last solve (its cells are the ones ``fluid`` marks 1)
     for i in range(1, nx):
-        for j in range(ny):
+        for j in range(band[4, i], band[5, i]):
             if u_closed[i, j]:
                 continue
             if fluid[i - 1, j] == 1 and fluid[i, j] == 1:
@@ -811,7 +831,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 u[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(1, ny):
+        for j in range(band[2, i], band[3, i]):
             if v_closed[i, j]:
                 continue
             if fluid[i, j - 1] == 1 and fluid[i, j] == 1:
@@ -821,7 +841,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 v[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(ny):
+        for j in range(band[0, i], band[1, i]):
             if fluid[i, j] == 2:  # an opened cell holds water for the faces' extrapolation
                 fluid[i, j] = 1
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
@@ -845,13 +865,13 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
         for c in range(3):
             body_sum[q, c] += entry_w[e, c] * value
     for i in range(nx + 1):
-        for j in range(ny):
+        for j in range(band[8, i], band[9, i]):
             q = u_owner[i, j]
             if u_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 u[i, j] += body_sum[q, 0] * body_inverse[q, 0] - oy_of(j, oy, dx, body_current, q) * body_sum[q, 2] * \
                     body_inverse[q, 2]
     for i in range(nx):
-        for j in range(ny + 1):
+        for j in range(band[6, i], band[7, i]):
             q = v_owner[i, j]
             if v_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 v[i, j] += body_sum[q, 1] * body_inverse[q, 1] + ox_of(i, ox, dx, body_current, q) * body_sum[q, 2] * \
@@ -1344,6 +1364,67 @@ def settle_velocity(start, stop, position, previous, velocity, new_velocity, dt)
             velocity[p, 1] = (position[p, 1] - previous[p, 1]) * inv
 
 
+def water_band(band, nx: int, ny: int, window: np.ndarray) -> None:
+    """The rows of each column that the grid's passes work on (the field's extension, the water's
+    marks, the system's assembly, the pressure's application, the solids' faces), from each
+    column's first row that holds a particle and the row after its last (``band[10]``, ``band[11]``,
+    :func:`to_grid`); each pair of rows of ``band`` is the start and end of a loop over ``j`` at
+    column ``i``:
+
+    - 0, 1: the cells within ``BAND_REACH`` cells (either way, and as many columns aside) of a cell
+      that holds a particle (an empty column's rows are 0 to 0);
+    - 2, 3: the v faces between those cells (rows 1 to ny - 1 at most), 4, 5: the u faces at ``i``
+      beside them (between cells i - 1 and i: both columns' rows);
+    - 6, 7 and 8, 9: the v and u faces of the cells one cell further out (where the known faces are
+      marked and the solids' faces set: the extension reads its neighbours).
+
+    Farther out no particle samples the field (a particle's move in a substep samples it a few
+    cells from its own at most) and no cell is water, so the work is the water's, not the world's:
+    the bench's dam break covers 23-30 % of its grid with the band. Off it the field keeps what it
+    holds (the transfer's zero) where the extension would have carried the walls' zero into it
+    and a body's faces its velocity; the marks there are stale, and nothing reads them.
+
+    numpy over the columns (``window``: room for four rows of them), not a kernel: about 90 us a
+    substep against a kernel's 22, but the kernel's compile cost the first start 0.4 s, on the
+    half of it that ends last (docs/performance.md)."""
+    first, end = band[10, :nx], band[11, :nx]
+    lo, hi, a, b = (row[:nx] for row in window)
+    lo[:] = first
+    hi[:] = end
+    covered = 0  # lo, hi hold the least first and greatest end within ``covered`` columns either way
+    for out in range(2):
+        reach = BAND_REACH + out
+        for shift in range(covered + 1, reach + 1):
+            np.minimum(lo[shift:], first[:-shift], out=lo[shift:])
+            np.minimum(lo[:-shift], first[shift:], out=lo[:-shift])
+            np.maximum(hi[shift:], end[:-shift], out=hi[shift:])
+            np.maximum(hi[:-shift], end[shift:], out=hi[:-shift])
+        covered = reach
+        cells = 6 * out  # the cells' rows (0, 1, or 6, 7 until the outer band's v faces replace them)
+        np.subtract(lo, reach, out=a)
+        np.maximum(a, 0, out=a)
+        np.add(hi, reach, out=b)
+        np.minimum(b, ny, out=b)
+        empty = hi == 0
+        a[empty] = 0
+        b[empty] = 0
+        band[cells, :nx] = a
+        band[cells + 1, :nx] = b
+        faces = 4 + 4 * out  # u faces at i: the cells' rows of columns i - 1 and i
+        band[faces, 0], band[faces + 1, 0] = a[0], b[0]
+        band[faces, nx], band[faces + 1, nx] = a[-1], b[-1]
+        np.minimum(a[:-1], a[1:], out=band[faces, 1:nx])
+        np.maximum(b[:-1], b[1:], out=band[faces + 1, 1:nx])
+        if out == 0:  # the v faces between the cells
+            np.maximum(a, 1, out=band[2, :nx])
+            np.add(b, 1, out=band[3, :nx])
+            np.minimum(band[3, :nx], ny, out=band[3, :nx])
+            np.maximum(band[3, :nx], band[2, :nx], out=band[3, :nx])
+        else:  # every v face of the cells
+            np.add(b, 1, out=band[7, :nx])
+            np.minimum(band[7, :nx], ny + 1, out=band[7, :nx])
+
+
 class FlipSolver:
     """FLIP / PIC on a MAC grid of cells ``kernel_scale`` spacings wide (module docstring).
 
@@ -1429,6 +1510,8 @@ class FlipSolver:
         self.v_known = np.zeros((nx, ny + 1), np.int8)
         self.mass = np.zeros((nx, ny), np.float32)  # a few particles' weights: single precision holds them
         self.cell = np.zeros((nx, ny), np.int8)  # which cells hold a particle (the solve asks no more)
+        self.band = np.zeros((12, nx + 1), np.int64)  # the rows the grid's passes work on (water_band)
+        self._window = np.zeros((4, nx + 1), np.int64)
         self.fluid = np.zeros((nx, ny), np.int8)
         self.index = np.zeros((nx, ny), np.int32)
         self.cell_start = np.zeros(nx * ny + 1 if self.gap > 0.0 else 0, np.int32)
@@ -1567,15 +1650,15 @@ class FlipSolver:
         """The closed faces' velocities: zero on a static collider's, a body's own motion over the
         substep on its faces (:func:`solid_velocity`)."""
         solid_velocity(self.nx, self.ny, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.u_closed,
-                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current)
+                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current, self.band)
 
     def extend(self, stage: int, u: np.ndarray, v: np.ndarray) -> None:
         """The faces the water's velocity is known on at ``stage`` (:func:`known_faces`: 0 before the
         solve, 1 after it, 2 for the field's change), and the field ``u``, ``v`` carried from them
         two cells out into the rest (:func:`extrapolate`)."""
         known_faces(self.nx, self.ny, self.uw, self.u_closed, self.u_owner, self.u_known, self.vw, self.v_closed,
-                    self.v_owner, self.v_known, self.fluid, self.cell, self.solid, stage)
-        extrapolate(self.nx, self.ny, u, self.u_known, v, self.v_known, 2)
+                    self.v_owner, self.v_known, self.fluid, self.cell, self.solid, stage, self.band)
+        extrapolate(self.nx, self.ny, u, self.u_known, v, self.v_known, 2, self.band)
 
     def _fit(self) -> None:
         """Room in the solve's arrays for the cells that hold a particle (at least as many as the
@@ -1589,8 +1672,11 @@ class FlipSolver:
     def to_grid(self, particles) -> None:
         """Step 1: the particles' velocities onto the faces, from where they were at the substep's
         start, and how full each cell is."""
+        band = self.band
         to_grid(particles.count, particles.previous, particles.velocity, self.origin[0], self.origin[1],
-                self.kernel_radius, self.nx, self.ny, self.u, self.uw, self.v, self.vw, self.mass, self.cell)
+                self.kernel_radius, self.nx, self.ny, self.u, self.uw, self.v, self.vw, self.mass, self.cell, band[10],
+                band[11])
+        water_band(band, self.nx, self.ny, self._window)
 
     def to_particles(self, particles, dt: float) -> None:
         """Step 5: each particle's new velocity from the field and its change (``u_old``, ``v_old``
@@ -1660,8 +1746,9 @@ class FlipSolver:
         entry_cell, entry_body, entry_w, entry_shift = self.entries
         wr, wu = self.weights
         scale = density * dx * dx
+        self.fluid.fill(0)  # (off the band as well: the kernels leave the rows off it as they are)
         mark_water(nx, ny, self.u_owner, self.v_owner, self.cell, self.solid, self.mass, self.rest_mass, self.share,
-                   self.fluid)
+                   self.fluid, self.band)
         iterations = 0
         relative = 0.0
         solves = 0
@@ -1670,11 +1757,13 @@ class FlipSolver:
         total = 0.0
         entries = 0
         for attempt in range(self.separation + 1):
+            self.index.fill(-1)
             m, entries, excess_worst, excess_total = assemble(
                 nx, ny, ox, oy, dx, dt, gx, gy, self.u, self.u_closed, self.u_owner, self.v, self.v_closed,
                 self.v_owner, self.cover, self.box, self.solid, self.cell, self.mass, self.rest_mass, self.share,
                 self.correction, self.fluid, self.index, ci, cj, left, right, down, up, group, queue, diag, rhs, az,
-                entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current)
+                entry_cell, entry_body, entry_w, entry_shift, wr, wu, body_inverse, body_previous, body_current,
+                self.band)
             if attempt == 0:  # the density figures count every water cell
                 water = m
                 worst = excess_worst
@@ -1689,7 +1778,7 @@ class FlipSolver:
                 break
         apply_pressure(nx, ny, ox, oy, dx, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
                        self.mass, self.rest_mass, self.share, self.fluid, self.index, x, entries, entry_cell,
-                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale)
+                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale, self.band)
         self.result[:] = (iterations, relative, worst, total / water if water > 0 else 0.0, solves)
 
     def pressure_field(self) -> np.ndarray:
