@@ -120,7 +120,11 @@ def test_a_kernel_typed_from_the_memo_compiles_to_the_same_code_as_with_numbas_t
         kernel = nb.njit(no_cfunc_wrapper=True)(_weighted_gap)
         assert kernel(np.arange(4.0), np.ones(4), 0.5) == _weighted_gap(np.arange(4.0), np.ones(4), 0.5)
         (signature,) = kernel.signatures
-        return re.sub(r"B\d+v\d+", "Bv", kernel.inspect_llvm(signature))  # each compile's own id
+        # the symbols' names carry each compile's own ids (and numba's counters, which depend on
+        # what the process compiled before): each is named by its order of appearance instead
+        names: dict[str, str] = {}
+        return re.sub(r"_ZN[\w$]+", lambda m: names.setdefault(m.group(0), f"symbol{len(names)}"),
+                      kernel.inspect_llvm(signature))
 
     llvm_code()  # every typing of it remembered
     from_memo = llvm_code()
