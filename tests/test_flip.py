@@ -374,3 +374,37 @@ def test_the_field_extended_near_the_water_only_moves_the_water_as_over_the_whol
             whole.step()
     assert banded.state_hash() == whole.state_hash()
     assert 0.0 < covered < 0.6
+
+
+def test_the_water_band_covers_the_rows_near_every_particle_on_grids_of_any_width():
+    """flip.water_band against its definition, worked out cell by cell: the cells within
+    BAND_REACH rows and columns of a cell that holds a particle, each face between two band cells
+    or beside one, and the outer band one cell further (grids narrower than the reach too)."""
+    rng = np.random.default_rng(7)
+    reach = flip.BAND_REACH
+    for nx, ny in ((2, 3), (5, 40), (13, 9), (40, 60)):
+        for fill in (0.0, 0.01, 0.3):
+            cell = (rng.random((nx, ny)) < fill).astype(np.int8)
+            band = np.zeros((12, nx + 1), np.int64)
+            for i in range(nx):  # what to_grid notes
+                rows = np.flatnonzero(cell[i])
+                band[10, i], band[11, i] = (rows[0], rows[-1] + 1) if rows.size else (ny, 0)
+            flip.water_band(band, nx, ny, np.zeros((4, nx + 1), np.int64))
+            for out in (0, 1):
+                r = reach + out
+                near = np.zeros((nx, ny), bool)
+                for i, j in zip(*np.nonzero(cell)):
+                    near[max(i - r, 0):i + r + 1, max(j - r, 0):j + r + 1] = True
+                rows = [np.flatnonzero(near[i]) for i in range(nx)]
+                lo = [int(x[0]) if x.size else 0 for x in rows]
+                hi = [int(x[-1]) + 1 if x.size else 0 for x in rows]
+                u_faces = (4, 5) if out == 0 else (8, 9)
+                for i in range(nx):
+                    if out == 0:  # the cells, and the v faces between them
+                        assert (band[0, i], band[1, i]) == (lo[i], hi[i])
+                        assert (band[2, i], band[3, i]) == (max(lo[i], 1), max(min(hi[i] + 1, ny), lo[i], 1))
+                    else:  # every v face of the cells
+                        assert (band[6, i], band[7, i]) == (lo[i], min(hi[i] + 1, ny + 1))
+                for i in range(nx + 1):  # u faces: both columns' rows
+                    a, b = max(i - 1, 0), min(i, nx - 1)
+                    assert (band[u_faces[0], i], band[u_faces[1], i]) == (min(lo[a], lo[b]), max(hi[a], hi[b]))
