@@ -1,4 +1,4 @@
-"""numba's compiler, made faster in three places.
+"""numba's compiler, made faster in four places.
 
 - Typing a call (and every array index is one) looks up the call's implementation in a cache whose
   key holds the compile's options, and numba compares two sets of options by building a dict of
@@ -15,12 +15,19 @@
   70-array kernel's 0.75 s compile. The wrapper is marked to be compiled without optimisation;
   the kernel it calls is optimised as before. A call from Python then costs 0.5 µs more at 70
   arrays (5.1 µs against 4.6).
+- A function inlined into a kernel (``inline="always"``) has its IR deep-copied twice for every
+  call site, and a statement's source location can hold its file's lines (the list numba reads
+  once from Python's line cache, shared by every location until they are copied): each copy of a
+  location copied that list. A location is now copied with the same list (it is only read): the
+  inlining's copies in flip's first compile took 0.39-0.43 s instead of 0.75-0.83 of about 18.
 
 None of them changes what a kernel computes, only how long the first start compiles
 (docs/performance.md).
 """
 
 from __future__ import annotations
+
+import copy
 
 try:
     from numba.core import targetconfig as _targetconfig
@@ -34,6 +41,10 @@ try:
     from numba.core import cpu as _cpu
 except ImportError:  # pragma: no cover
     _cpu = None
+try:
+    from numba.core import ir as _ir
+except ImportError:  # pragma: no cover
+    _ir = None
 
 _defaults: dict[type, dict] = {}
 
@@ -93,6 +104,14 @@ def _create_cpython_wrapper(self, library, fndesc, env, call_helper, release_gil
         del library.add_ir_module
 
 
+def _copy_location(self, memo):
+    """A deep copy of numba's source location ``self`` (``ir.Loc``): its own attributes, the same
+    list of its file's lines (numba's, from Python's line cache, never changed in place)."""
+    out = copy.copy(self)
+    memo[id(self)] = out
+    return out
+
+
 def _replace(owner, name: str, replacement):
     """``replacement`` in place of the method ``name`` of numba's class ``owner``; returns numba's
     own (None, and nothing replaced, where this numba has no such class or method)."""
@@ -110,6 +129,11 @@ numba_values = _replace(_config, "values", _values) if "_values" in getattr(_con
 numba_get_call_type = _replace(getattr(_functions, "BaseFunction", None), "get_call_type", _get_call_type)
 numba_create_cpython_wrapper = _replace(getattr(_cpu, "CPUContext", None), "create_cpython_wrapper",
                                         _create_cpython_wrapper)
+# a location's deep copy only where numba's has none of its own (it then copies every attribute)
+_location = getattr(_ir, "Loc", None)
+LOCATIONS_INSTALLED = isinstance(_location, type) and "__deepcopy__" not in vars(_location)
+if LOCATIONS_INSTALLED:
+    _location.__deepcopy__ = _copy_location
 INSTALLED = numba_values is not None
 CALLS_INSTALLED = numba_get_call_type is not None
 WRAPPERS_INSTALLED = numba_create_cpython_wrapper is not None

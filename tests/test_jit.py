@@ -131,3 +131,50 @@ def test_a_kernel_typed_from_the_memo_compiles_to_the_same_code_as_with_numbas_t
     assert "llvm.sqrt.f64" in from_memo  # (the kernel's own code, not only its wrapper)
     monkeypatch.setattr(functions.BaseFunction, "get_call_type", jit.numba_get_call_type)
     assert llvm_code() == from_memo
+
+
+def _inlined_gap(x, y):  # (module level, inlined into the kernel below)
+    return math.sqrt(x * x + y * y) - min(x, y)
+
+
+@pytest.mark.skipif(not jit.LOCATIONS_INSTALLED, reason="this numba's compiler is left as it is")
+def test_a_copied_source_location_shares_its_lines_and_an_inlined_kernel_compiles_the_same(monkeypatch):
+    import copy
+    import re
+
+    import numba as nb
+    import numpy as np
+    from numba.core import ir
+
+    location = ir.Loc(__file__, 3, 4)
+    lines = location.get_lines()
+    assert lines and "import math" in lines[2]
+    held = {"at": location, "also": location}
+    copied = copy.deepcopy(held)
+    assert copied["at"] is copied["also"] and copied["at"] is not location  # one copy, kept in the memo
+    assert copied["at"] == location and copied["at"].lines is lines
+    copied["at"].line = 9
+    assert location.line == 3
+
+    inline = nb.njit(inline="always")(_inlined_gap)
+
+    def llvm_code():
+        def gaps(a, b):
+            total = 0.0
+            for i in range(a.size):
+                total += inline(a[i], b[i])
+            return total
+
+        kernel = nb.njit(no_cfunc_wrapper=True)(gaps)
+        expected = sum(math.sqrt(x * x + 1.0) - min(x, 1.0) for x in range(4))
+        assert kernel(np.arange(4.0), np.ones(4)) == pytest.approx(expected)
+        (signature,) = kernel.signatures
+        names: dict[str, str] = {}
+        return re.sub(r"_ZN[\w$]+", lambda m: names.setdefault(m.group(0), f"symbol{len(names)}"),
+                      kernel.inspect_llvm(signature))
+
+    replaced = llvm_code()
+    assert "llvm.sqrt.f64" in replaced  # (the inlined function's code is in the kernel's)
+    monkeypatch.delattr(ir.Loc, "__deepcopy__")  # numba's own deep copy, every attribute copied
+    assert llvm_code() == replaced
+
