@@ -19,7 +19,7 @@
   call site, and a statement's source location can hold its file's lines (the list numba reads
   once from Python's line cache, shared by every location until they are copied): each copy of a
   location copied that list. A location is now copied with the same list (it is only read): the
-  inlining's copies in flip's first compile took 0.39-0.43 s instead of 0.75-0.83 of about 18.
+  inlining's copies in flip's first compile took 0.39-0.43 s instead of 0.75-0.83, of about 18 s.
 
 None of them changes what a kernel computes, only how long the first start compiles
 (docs/performance.md).
