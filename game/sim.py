@@ -1071,7 +1071,7 @@ def _grid_half(solver: str) -> None:
     of the field come after the transfer (compile that the other process reaches after them: the
     halves even out). The solids' velocity is the other process's (with it here, this half ended
     0.4-1.3 s after the other's), and so is the transfer back to the particles (with it here, once
-    the grid's passes worked on the water's band, this half ended up to 1.3 s after the other's)."""
+    the grid's passes worked on the water's band, this half ended 0.5-0.9 s after the other's)."""
     level = _warm_up_level(polygons=False, closed=False)
     fluid = SOLVERS[solver](level.fluid.spacing, resolve_params(solver, level.fluid.preset, {}))
     lower, upper, raster_cell = _domain(level.world.size, fluid.kernel_radius)

@@ -475,19 +475,17 @@ def to_grid(n, position, velocity, ox, oy, dx, nx, ny, u, uw, v, vw, mass, cell,
 
 
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
-def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current,
-                   band):
+def solid_velocity(nx, ny, ox, oy, dx, dt, u, u_closed, u_owner, v, v_closed, v_owner, body_previous, body_current):
     """A closed face moves with what closes it: a static collider not at all, a body with its
-    velocity at the face's centre over this substep (its transforms before and after it). On the
-    faces the field's extension reads (``band``'s rows 6-9, :func:`water_band`)."""
+    velocity at the face's centre over this substep (its transforms before and after it)."""
     inv = 1.0 / dt
     for i in range(nx + 1):
-        for j in range(band[8, i], band[9, i]):
+        for j in range(ny):
             if u_closed[i, j]:
                 q = u_owner[i, j]
                 u[i, j] = 0.0 if q < 0 else body_u(j, oy, dx, inv, body_previous, body_current, q)
     for i in range(nx):
-        for j in range(band[6, i], band[7, i]):
+        for j in range(ny + 1):
             if v_closed[i, j]:
                 q = v_owner[i, j]
                 v[i, j] = 0.0 if q < 0 else body_v(i, ox, dx, inv, body_previous, body_current, q)
@@ -815,13 +813,13 @@ def open_tension(m, x, ci, cj, fluid):
 @nb.njit(cache=True, no_cfunc_wrapper=True, _nrt=False)
 def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owner, mass, rest_mass, share, fluid,
                    index, x, entries, entry_cell, entry_body, entry_w, entry_shift, body_inverse, body_current,
-                   body_sum, scale, band):
+                   body_sum, scale):
     """Subtract the last solve's pressure gradient (x, on the cells ``fluid`` marks 1) from the open
     faces next to water; give each body its impulse (``body_sum``) and move its closed faces with
-    the velocity that gives (those the field's extension reads: ``band``, :func:`water_band`)."""
+    the velocity that gives."""
     # the pressure where it pushes, from the last solve (its cells are the ones ``fluid`` marks 1)
     for i in range(1, nx):
-        for j in range(band[4, i], band[5, i]):
+        for j in range(ny):
             if u_closed[i, j]:
                 continue
             if fluid[i - 1, j] == 1 and fluid[i, j] == 1:
@@ -831,7 +829,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 u[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(band[2, i], band[3, i]):
+        for j in range(1, ny):
             if v_closed[i, j]:
                 continue
             if fluid[i, j - 1] == 1 and fluid[i, j] == 1:
@@ -841,7 +839,7 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
             elif fluid[i, j] == 1:
                 v[i, j] -= x[index[i, j]] / _theta(mass, rest_mass, share, i, j)
     for i in range(nx):
-        for j in range(band[0, i], band[1, i]):
+        for j in range(ny):
             if fluid[i, j] == 2:  # an opened cell holds water for the faces' extrapolation
                 fluid[i, j] = 1
     # each body's impulse, and its closed faces move with the velocity it gives. The solve's
@@ -865,13 +863,13 @@ def apply_pressure(nx, ny, ox, oy, dx, u, u_closed, u_owner, v, v_closed, v_owne
         for c in range(3):
             body_sum[q, c] += entry_w[e, c] * value
     for i in range(nx + 1):
-        for j in range(band[8, i], band[9, i]):
+        for j in range(ny):
             q = u_owner[i, j]
             if u_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 u[i, j] += body_sum[q, 0] * body_inverse[q, 0] - oy_of(j, oy, dx, body_current, q) * body_sum[q, 2] * \
                     body_inverse[q, 2]
     for i in range(nx):
-        for j in range(band[6, i], band[7, i]):
+        for j in range(ny + 1):
             q = v_owner[i, j]
             if v_closed[i, j] and q >= 0 and body_inverse[q, 0] > 0.0:
                 v[i, j] += body_sum[q, 1] * body_inverse[q, 1] + ox_of(i, ox, dx, body_current, q) * body_sum[q, 2] * \
@@ -1366,7 +1364,8 @@ def settle_velocity(start, stop, position, previous, velocity, new_velocity, dt)
 
 def water_band(band, nx: int, ny: int, window: np.ndarray) -> None:
     """The rows of each column that the grid's passes work on (the field's extension, the water's
-    marks, the system's assembly, the pressure's application, the solids' faces), from each
+    marks, the system's assembly; the pressure's application and the solids' faces cover the whole
+    grid: banded, their loops cost the first start more compile than they saved), from each
     column's first row that holds a particle and the row after its last (``band[10]``, ``band[11]``,
     :func:`to_grid`); each pair of rows of ``band`` is the start and end of a loop over ``j`` at
     column ``i``:
@@ -1376,13 +1375,13 @@ def water_band(band, nx: int, ny: int, window: np.ndarray) -> None:
     - 2, 3: the v faces between those cells (rows 1 to ny - 1 at most), 4, 5: the u faces at ``i``
       beside them (between cells i - 1 and i: both columns' rows);
     - 6, 7 and 8, 9: the v and u faces of the cells one cell further out (where the known faces are
-      marked and the solids' faces set: the extension reads its neighbours).
+      marked: the extension reads its neighbours).
 
     Farther out no particle samples the field (a particle's move in a substep samples it a few
     cells from its own at most) and no cell is water, so the work is the water's, not the world's:
     the bench's dam break covers 23-30 % of its grid with the band. Off it the field keeps what it
-    holds (the transfer's zero) where the extension would have carried the walls' zero into it
-    and a body's faces its velocity; the marks there are stale, and nothing reads them.
+    holds (the transfer's zero, a closed face its collider's velocity) where the extension would
+    have carried its neighbours' values into it; the marks there are stale, and nothing reads them.
 
     numpy over the columns (``window``: room for four rows of them), not a kernel: about 90 us a
     substep against a kernel's 22, but the kernel's compile cost the first start 0.4 s, on the
@@ -1650,7 +1649,7 @@ class FlipSolver:
         """The closed faces' velocities: zero on a static collider's, a body's own motion over the
         substep on its faces (:func:`solid_velocity`)."""
         solid_velocity(self.nx, self.ny, self.origin[0], self.origin[1], self.kernel_radius, dt, self.u, self.u_closed,
-                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current, self.band)
+                       self.u_owner, self.v, self.v_closed, self.v_owner, body_previous, body_current)
 
     def extend(self, stage: int, u: np.ndarray, v: np.ndarray) -> None:
         """The faces the water's velocity is known on at ``stage`` (:func:`known_faces`: 0 before the
@@ -1778,7 +1777,7 @@ class FlipSolver:
                 break
         apply_pressure(nx, ny, ox, oy, dx, self.u, self.u_closed, self.u_owner, self.v, self.v_closed, self.v_owner,
                        self.mass, self.rest_mass, self.share, self.fluid, self.index, x, entries, entry_cell,
-                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale, self.band)
+                       entry_body, entry_w, entry_shift, body_inverse, body_current, self.body_sum, scale)
         self.result[:] = (iterations, relative, worst, total / water if water > 0 else 0.0, solves)
 
     def pressure_field(self) -> np.ndarray:
