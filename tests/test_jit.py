@@ -1,6 +1,7 @@
 """game.jit's replacement in numba's compiler gives what numba's own gave."""
 
 import math
+import re
 
 import pytest
 
@@ -100,6 +101,16 @@ def test_the_python_wrapper_alone_is_left_unoptimised_and_the_kernel_still_compu
     assert "optnone" not in marks(kernel[0])
 
 
+def _llvm_code(kernel) -> str:
+    """The LLVM code of ``kernel``'s one signature, each symbol named by its order of appearance:
+    the names carry each compile's own ids (and numba's counters, which depend on what the process
+    compiled before)."""
+    (signature,) = kernel.signatures
+    names: dict[str, str] = {}
+    return re.sub(r"_ZN[\w$]+", lambda m: names.setdefault(m.group(0), f"symbol{len(names)}"),
+                  kernel.inspect_llvm(signature))
+
+
 def _weighted_gap(a, b, w):  # (module level: the compiles below differ only in numba's ids)
     total = 0.0
     for i in range(a.size):
@@ -110,7 +121,6 @@ def _weighted_gap(a, b, w):  # (module level: the compiles below differ only in 
 
 @pytest.mark.skipif(not jit.CALLS_INSTALLED, reason="this numba's compiler is left as it is")
 def test_a_kernel_typed_from_the_memo_compiles_to_the_same_code_as_with_numbas_typing(monkeypatch):
-    import re
 
     import numba as nb
     import numpy as np
@@ -119,12 +129,7 @@ def test_a_kernel_typed_from_the_memo_compiles_to_the_same_code_as_with_numbas_t
     def llvm_code():
         kernel = nb.njit(no_cfunc_wrapper=True)(_weighted_gap)
         assert kernel(np.arange(4.0), np.ones(4), 0.5) == _weighted_gap(np.arange(4.0), np.ones(4), 0.5)
-        (signature,) = kernel.signatures
-        # the symbols' names carry each compile's own ids (and numba's counters, which depend on
-        # what the process compiled before): each is named by its order of appearance instead
-        names: dict[str, str] = {}
-        return re.sub(r"_ZN[\w$]+", lambda m: names.setdefault(m.group(0), f"symbol{len(names)}"),
-                      kernel.inspect_llvm(signature))
+        return _llvm_code(kernel)
 
     llvm_code()  # every typing of it remembered
     from_memo = llvm_code()
@@ -140,7 +145,6 @@ def _inlined_gap(x, y):  # (module level, inlined into the kernel below)
 @pytest.mark.skipif(not jit.LOCATIONS_INSTALLED, reason="this numba's compiler is left as it is")
 def test_a_copied_source_location_shares_its_lines_and_an_inlined_kernel_compiles_the_same(monkeypatch):
     import copy
-    import re
 
     import numba as nb
     import numpy as np
@@ -168,10 +172,7 @@ def test_a_copied_source_location_shares_its_lines_and_an_inlined_kernel_compile
         kernel = nb.njit(no_cfunc_wrapper=True)(gaps)
         expected = sum(math.sqrt(x * x + 1.0) - min(x, 1.0) for x in range(4))
         assert kernel(np.arange(4.0), np.ones(4)) == pytest.approx(expected)
-        (signature,) = kernel.signatures
-        names: dict[str, str] = {}
-        return re.sub(r"_ZN[\w$]+", lambda m: names.setdefault(m.group(0), f"symbol{len(names)}"),
-                      kernel.inspect_llvm(signature))
+        return _llvm_code(kernel)
 
     replaced = llvm_code()
     assert "llvm.sqrt.f64" in replaced  # (the inlined function's code is in the kernel's)
